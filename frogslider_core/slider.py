@@ -1,0 +1,321 @@
+"""The frog-slider stepping object: eqs. (7), (11)-(13) with the stick-slip rules of SPEC §3.
+
+``FrogSlider.advance(dt, h_F, h_T)`` holds the inputs constant over the step (zero-order hold, as a
+co-simulation master does). Internally:
+- while stuck, the thermal modes have a closed-form solution (Q = 0, constant h_T); the break-away
+  instant (F_static p = |m0 h_F|) is located on it;
+- while slipping, ETDRK4 with step doubling integrates modes + (z, u), u = zdot along the slip
+  direction; the stop u = 0 is located by bisection on the step size with the same integrator.
+The state (``get_state``/``set_state``) is plain JSON and restores bit-for-bit.
+"""
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from .friction import FrictionLaw
+from .integrator import ETDRK4
+from .parameters import Parameters, SolverOptions
+from .stickslip import first_true, holds_stick, slip_direction
+from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
+from .validation import check_finite, check_nonnegative
+
+OUTPUTS = ("z", "zdot", "p", "theta", "theta_center", "friction", "stuck")
+STATE_VERSION = 1
+
+
+class SolverError(RuntimeError):
+    """The run cannot go on (thermal runaway, work cap reached); the state is left as it was."""
+
+
+class FrogSlider:
+    """Stepping object for the non-dimensional frog-slider (SPEC §3)."""
+
+    def __init__(self, params: Parameters | dict | None = None, *, law: FrictionLaw | None = None,
+                 options: SolverOptions | dict | None = None, **kw):
+        if params is None:
+            params = Parameters(**kw)
+        elif isinstance(params, dict):
+            params = Parameters.from_dict({**params, **kw})
+        elif kw:
+            raise TypeError("give parameters either as a Parameters object or as keywords")
+        if isinstance(options, dict) or options is None:
+            options = SolverOptions(**(options or {}))
+        self.params = params
+        self.options = options
+        self.law = law if law is not None else params.friction_law()
+        self.F_static = float(self.law.static)
+        n = options.n_modes or modes_for_tolerance(options.tol)
+        self.modes = ThermalModes.build(params.Bi, n)
+        m = self.modes
+        self._L = np.concatenate([-m.lam, [0.0, 0.0]])
+        self._etd = ETDRK4(self._L, self._rhs)
+        # inputs of the current slip phase, read by _rhs
+        self._hF = 1.0
+        self._hT = 1.0
+        self._dir = 1.0
+        self.reset()
+
+    # ----------------------------------------------------------------- state
+    def reset(self):
+        m = self.modes
+        self._s = {
+            "t": 0.0,
+            "a": np.zeros(m.n_modes),
+            "z": self.params.z0,
+            "u": 0.0,            # speed along the slip direction (>= 0)
+            "direction": 1.0,
+            "stuck": True,       # at rest at tau = 0; breaks away at once if h_F != 0 (p = 0)
+            "h_F": 0.0,          # inputs of the last step: h_T(0-) = 0 (SPEC §3)
+            "h_T": 0.0,
+            "h_next": 1e-3,
+            "n_steps": 0,
+            "n_events": 0,
+        }
+
+    @property
+    def time(self) -> float:
+        return self._s["t"]
+
+    def get_state(self) -> dict:
+        """A complete, JSON-serializable copy of the solver state."""
+        s = dict(self._s)
+        s["a"] = [float(x) for x in self._s["a"]]
+        s["version"] = STATE_VERSION
+        s["n_modes"] = self.modes.n_modes
+        s["params"] = self.params.to_dict()
+        s["law"] = self.law.describe()
+        return s
+
+    def set_state(self, state: dict) -> None:
+        try:
+            if state.get("version") != STATE_VERSION:
+                raise ValueError(f"state version {state.get('version')!r} != {STATE_VERSION}")
+            if state.get("n_modes") != self.modes.n_modes:
+                raise ValueError(f"state has {state.get('n_modes')!r} modes, this solver "
+                                 f"{self.modes.n_modes}")
+            if state.get("params") != self.params.to_dict():
+                raise ValueError("state was taken with other parameters")
+            a = np.array(state["a"], dtype=float)
+            if a.shape != (self.modes.n_modes,) or not np.all(np.isfinite(a)):
+                raise ValueError("state: modal amplitudes malformed")
+            new = {k: state[k] for k in self._s}
+            for k in ("t", "z", "u", "direction", "h_F", "h_T", "h_next"):
+                new[k] = check_finite(f"state.{k}", new[k])
+            new["stuck"] = bool(new["stuck"])
+            new["n_steps"], new["n_events"] = int(new["n_steps"]), int(new["n_events"])
+            new["a"] = a
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"state malformed: {e!r}") from None
+        self._s = new
+
+    def copy(self) -> "FrogSlider":
+        return copy.deepcopy(self)
+
+    # --------------------------------------------------------------- physics
+    def _pressure(self, a: np.ndarray, heat_gain: float, h_T: float) -> float:
+        """p = max(0, int theta) (eq. 7, unilateral) with the quasi-static tail; Q = heat_gain * p.
+
+        The tail depends on g = Bi h_T + Q, and Q on p: solved exactly (it is linear in p).
+        """
+        m = self.modes
+        num = float(m.w_p @ a) + m.tail_p * self.params.Bi * h_T
+        den = 1.0 - m.tail_p * heat_gain
+        p = num / den
+        return p if p > 0.0 else 0.0
+
+    def _rhs(self, y: np.ndarray) -> np.ndarray:
+        """N(y) for y = [a, z, u] while slipping in direction d (eqs. 11-12, SPEC §3)."""
+        P = self.params
+        M = self.modes.n_modes
+        u = y[M + 1]
+        f = float(self.law.smooth(u))
+        heat_gain = P.gamma * f * u  # Q = gamma |F(zdot) zdot| p, continued smoothly below u = 0
+        p = self._pressure(y[:M], heat_gain, self._hT)
+        g = P.Bi * self._hT + heat_gain * p
+        out = np.empty_like(y)
+        out[:M] = self.modes.c * g
+        out[M] = self._dir * u
+        out[M + 1] = P.eps1 * (self._dir * P.m0 * self._hF - f * p)
+        return out
+
+    def _stuck_modes(self, a: np.ndarray, s: np.ndarray, h_T: float) -> np.ndarray:
+        """Closed-form modal amplitudes after times s while stuck (Q = 0): rows are times."""
+        lam = self.modes.lam
+        z = -np.outer(s, lam)
+        gain = self.params.Bi * h_T * self.modes.c
+        return np.exp(z) * a + (s[:, None] * phi_functions(z, order=1)[0]) * gain
+
+    # --------------------------------------------------------------- outputs
+    def outputs(self, h_F: float | None = None, which=OUTPUTS) -> dict:
+        """The outputs of SPEC §9 at the current time.
+
+        z, zdot, p, theta, theta_center come from the state only (no direct feedthrough); friction and
+        stuck depend on h_F directly (right-continuous: a plate that would break away under this h_F
+        is reported as slipping). h_F defaults to the last step's input.
+        """
+        s, P, m = self._s, self.params, self.modes
+        h_F = s["h_F"] if h_F is None else check_finite("h_F", h_F)
+        a, u, d = s["a"], s["u"], s["direction"]
+        f = float(self.law.smooth(u))
+        heat_gain = 0.0 if s["stuck"] else P.gamma * f * u
+        p = self._pressure(a, heat_gain, s["h_T"])
+        g = P.Bi * s["h_T"] + heat_gain * p
+        out = {}
+        if "z" in which:
+            out["z"] = s["z"]
+        if "zdot" in which:
+            out["zdot"] = d * u
+        if "p" in which:
+            out["p"] = p
+        if "theta" in which:
+            out["theta"] = float(m.w_face @ a) + m.tail_face * g
+        if "theta_center" in which:
+            out["theta_center"] = float(m.w_center @ a) + m.tail_center * g
+        if "friction" in which or "stuck" in which:
+            m0_hF = P.m0 * h_F
+            if s["stuck"] and holds_stick(m0_hF, self.F_static, p):
+                stuck, friction = True, m0_hF
+            elif s["stuck"]:
+                stuck, friction = False, slip_direction(h_F, d) * self.F_static * p
+            else:
+                stuck, friction = False, d * f * p
+            out["friction"] = friction
+            out["stuck"] = stuck
+        return out
+
+    # -------------------------------------------------------------- stepping
+    def advance(self, dt: float, h_F: float = 1.0, h_T: float = 1.0) -> None:
+        """Advance by ``dt`` with h_F, h_T held constant. On error the state is left unchanged."""
+        dt = check_nonnegative("dt", dt)
+        h_F = check_finite("h_F", h_F)
+        h_T = check_finite("h_T", h_T)
+        if dt == 0.0:
+            return
+        s = dict(self._s)
+        s["a"] = self._s["a"].copy()
+        self._run(s, dt, h_F, h_T)
+        s["h_F"], s["h_T"] = h_F, h_T
+        self._s = s
+
+    def _run(self, s: dict, dt: float, h_F: float, h_T: float) -> None:
+        opts = self.options
+        t_end = s["t"] + dt
+        # time resolution of events: a few ulps of the clock
+        xtol = 8.0 * np.finfo(float).eps * max(1.0, abs(t_end))
+        steps = events = 0
+        while s["t"] < t_end:
+            remaining = t_end - s["t"]
+            if remaining <= xtol:
+                s["t"] = t_end
+                break
+            if s["stuck"]:
+                ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
+                steps += 1
+            else:
+                ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol)
+                steps += n
+            if ev:
+                events += 1
+                s["n_events"] += 1
+            if steps > opts.max_steps:
+                raise SolverError(f"more than max_steps = {opts.max_steps} internal steps in one "
+                                  f"advance at tau = {s['t']!r}: the problem is too stiff for tol "
+                                  f"= {opts.tol!r}, or raise max_steps")
+            if events > opts.max_events:
+                raise SolverError(f"more than max_events = {opts.max_events} stick/slip events in "
+                                  f"one advance at tau = {s['t']!r} (Zeno-like chattering)")
+        s["t"] = t_end
+        s["n_steps"] += steps
+
+    def _advance_stuck(self, s, remaining, h_F, h_T, xtol) -> bool:
+        """Stuck: exact thermal evolution; returns True if the plate broke away (an event)."""
+        P = self.params
+        m0_hF = P.m0 * h_F
+        a0 = s["a"]
+        hold = lambda aa: holds_stick(m0_hF, self.F_static, self._pressure(aa, 0.0, h_T))
+        if not hold(a0):
+            self._start_slip(s, h_F)
+            return True
+        # scan the closed form on a grid, then bisect the first crossing
+        K = int(min(512, max(16, math.ceil(remaining / 0.02))))
+        grid = remaining * np.arange(1, K + 1) / K
+        A = self._stuck_modes(a0, grid, h_T)
+        pk = np.maximum(0.0, A @ self.modes.w_p + self.modes.tail_p * P.Bi * h_T)
+        broke = np.nonzero(np.abs(m0_hF) > self.F_static * pk)[0]
+        if broke.size == 0:
+            s["a"] = A[-1]
+            s["t"] += remaining
+            return False
+        k = int(broke[0])
+        lo = 0.0 if k == 0 else float(grid[k - 1])
+        one = lambda ds: self._stuck_modes(a0, np.array([ds]), h_T)[0]
+        ds = first_true(lambda x: not hold(one(x)), lo, float(grid[k]), xtol)
+        s["a"] = one(ds)
+        s["t"] += ds
+        self._start_slip(s, h_F)
+        return True
+
+    def _start_slip(self, s, h_F):
+        s["stuck"] = False
+        s["direction"] = slip_direction(h_F, s["direction"])
+        s["u"] = 0.0
+
+    def _advance_slip(self, s, remaining, h_F, h_T, xtol):
+        """Slip: adaptive ETDRK4 until the end of the step or the stop u = 0 (returns (event, n))."""
+        P, m, opts = self.params, self.modes, self.options
+        M = m.n_modes
+        self._hF, self._hT, self._dir = h_F, h_T, s["direction"]
+        y = np.concatenate([s["a"], [s["z"], s["u"]]])
+        ltol = opts.tol * 0.05
+        h = min(s["h_next"], remaining)
+        n = 0
+        while True:
+            n += 1
+            if n > opts.max_steps:
+                raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
+            y1, y2, ye = self._etd.double_step(y, h)
+            err = self._error(y1, y2, y, ltol)
+            if err <= 1.0 and np.all(np.isfinite(ye)):
+                break
+            h *= max(0.2, 0.9 * err ** -0.2) if np.isfinite(err) else 0.2
+            if h < 1e-14 * max(1.0, s["t"]):
+                raise SolverError(f"step size underflow at tau = {s['t']!r}")
+        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -0.2))
+        if h < remaining:
+            s["h_next"] = min(h * fac, 1.0)
+        else:  # a step truncated at the communication point does not shrink the next one
+            s["h_next"] = max(s["h_next"], min(h * fac, 1.0))
+        event = ye[M + 1] < 0.0
+        if event:
+            h = first_true(lambda hh: self._etd.double_step(y, hh)[2][M + 1] < 0.0, 0.0, h, xtol)
+            ye = self._etd.double_step(y, h)[2]
+        s["a"] = ye[:M]
+        s["z"] = float(ye[M])
+        s["u"] = float(ye[M + 1])
+        s["t"] += h
+        p = self._pressure(s["a"], P.gamma * float(self.law.smooth(s["u"])) * s["u"], h_T)
+        if not p <= opts.p_max:
+            raise SolverError(f"thermal runaway: p = {p:.6g} exceeds p_max = {opts.p_max:g} at tau "
+                              f"= {s['t']:.6g} (gamma = {P.gamma!r}: no bounded stationary state "
+                              f"when nu = gamma F(v) v / Bi >= 1, SPEC §5)")
+        if event:
+            s["u"] = 0.0
+            if holds_stick(P.m0 * h_F, self.F_static, p):
+                s["stuck"] = True
+            else:
+                s["direction"] = slip_direction(h_F, -s["direction"])
+        return event, n
+
+    def _error(self, y1, y2, y0, ltol) -> float:
+        """Scaled step-doubling error on the outputs (z, u, p, theta(1), theta(0))."""
+        m = self.modes
+        M = m.n_modes
+        d = y2 - y1
+        da = d[:M]
+        errs = np.array([d[M], d[M + 1], m.w_p @ da, m.w_face @ da, m.w_center @ da]) / 15.0
+        a2 = y2[:M]
+        vals = np.array([y2[M], y2[M + 1], m.w_p @ a2, m.w_face @ a2, m.w_center @ a2])
+        return float(np.max(np.abs(errs) / (ltol * (1.0 + np.abs(vals)))))

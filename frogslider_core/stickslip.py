@@ -1,0 +1,40 @@
+"""Set-valued friction at zdot = 0: the stick/slip rules of SPEC §3 and the event location.
+
+Rules (Filippov/Coulomb with a static limit F_static = f(0+)):
+- stick holds while |m0 h_F| <= F_static p; friction then equals the drive m0 h_F, no heat;
+- break-away when |m0 h_F| > F_static p, in the direction sign(h_F); the slip starts *just past*
+  the crossing (the bracket end where the condition already holds), so it does not retrigger;
+- a slip ends when the speed along the slip direction reaches 0 (bracket end just past the stop);
+  there the plate sticks if |m0 h_F| <= F_static p, else it reverses (new direction sign(h_F)).
+Zeno guard: each ``advance`` counts events and stops with a clear error past ``max_events``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+
+def holds_stick(m0_hF: float, F_static: float, p: float) -> bool:
+    """SPEC §3: the walls can hold the plate."""
+    return abs(m0_hF) <= F_static * p
+
+
+def slip_direction(h_F: float, fallback: float) -> float:
+    return math.copysign(1.0, h_F) if h_F != 0.0 else fallback
+
+
+def first_true(pred: Callable[[float], bool], lo: float, hi: float, xtol: float) -> float:
+    """Smallest s in (lo, hi] with pred(s) true, given pred(lo) false and pred(hi) true.
+
+    Plain bisection that always returns the *right* end of the bracket: the point just past the
+    event, where the new phase's condition already holds (no re-triggering, no chattering).
+    """
+    while hi - lo > xtol:
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if pred(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi

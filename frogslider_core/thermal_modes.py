@@ -1,0 +1,144 @@
+"""Thermal modes of the half slab: the kernels (11)-(14) of the paper as sums of exponentials.
+
+On x in [0, 1] with theta_x(0) = 0 and theta_x(1) + Bi*theta(1) = g(tau) (g = Bi*h_T + Q is the
+boundary flux input), theta = sum_m a_m(tau) cos(mu_m x) with mu_m tan mu_m = Bi (SPEC §4) and
+
+    a_m' = -mu_m^2 a_m + c_m g,      c_m = cos(mu_m) / N_m,   N_m = (1 + sin(2 mu_m)/(2 mu_m)) / 2.
+
+Each mode is a first-order linear ODE, integrated exactly over a step by the phi-functions below,
+so the convolutions (11), (13) cost O(M) per step instead of O(N^2). The truncated tail
+m > M is taken quasi-statically: a_m ~ c_m g / mu_m^2, whose sum is known in closed form because the
+static response to a unit flux is the uniform 1/Bi (SPEC §5 with nu = 0).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def eigenvalues(Bi: float, n_modes: int) -> np.ndarray:
+    """The first ``n_modes`` positive roots of mu tan mu = Bi (SPEC §4; the paper misprints it).
+
+    mu_m lies in ((m-1)pi, (m-1/2)pi); f(mu) = mu sin mu - Bi cos mu has no poles there and changes
+    sign across the bracket, so vectorised bisection followed by two Newton polishes is robust for
+    every Bi > 0 (Bi -> 0: mu_1 ~ sqrt(Bi); Bi -> inf: mu_m -> (m-1/2)pi).
+    """
+    m = np.arange(1, n_modes + 1, dtype=float)
+    lo = (m - 1.0) * np.pi
+    hi = (m - 0.5) * np.pi
+
+    def f(mu):
+        return mu * np.sin(mu) - Bi * np.cos(mu)
+
+    f_lo = f(lo)
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        f_mid = f(mid)
+        left = np.sign(f_mid) == np.sign(f_lo)
+        lo = np.where(left, mid, lo)
+        f_lo = np.where(left, f_mid, f_lo)
+        hi = np.where(left, hi, mid)
+    mu = 0.5 * (lo + hi)
+    for _ in range(2):
+        df = np.sin(mu) + mu * np.cos(mu) + Bi * np.sin(mu)
+        step = f(mu) / df
+        mu = np.where(np.abs(step) < 1e-6 * np.maximum(mu, 1.0), mu - step, mu)
+    return mu
+
+
+def modes_for_tolerance(tol: float) -> int:
+    """Number of modes whose quasi-static tail error on theta(1) is below ``tol``.
+
+    The lag of a tail mode behind its quasi-static value is ~ 2 g'/mu_m^4, so the tail error is about
+    2 g' / (3 pi^4 M^3). With |g'| up to ~1e3 in the paper's stick-slip scenes this gives
+    M ~ (7/tol)^(1/3); a floor of 96 keeps the transient that follows a jump of h_T (it decays like
+    exp(-(M pi)^2 s)) below 1e-9 one communication step of 1e-4 later.
+    """
+    return int(min(20000, max(96, math.ceil((7.0 / tol) ** (1.0 / 3.0)))))
+
+
+@dataclass(frozen=True)
+class ThermalModes:
+    """Modal data for a given Bi and mode count (paper eq. (14), SPEC §4)."""
+
+    Bi: float
+    mu: np.ndarray        # eigenvalues mu_m
+    lam: np.ndarray       # mu_m^2: decay rates
+    c: np.ndarray         # input gain of the boundary flux g into a_m
+    w_p: np.ndarray       # p = w_p . a        (mean temperature, eq. 7)
+    w_face: np.ndarray    # theta(1) = w_face . a
+    w_center: np.ndarray  # theta(0) = w_center . a
+    tail_p: float         # quasi-static tail gains: output += tail * g
+    tail_face: float
+    tail_center: float
+
+    @classmethod
+    def build(cls, Bi: float, n_modes: int) -> "ThermalModes":
+        mu = eigenvalues(Bi, n_modes)
+        lam = mu * mu
+        norm = 0.5 * (1.0 + np.sin(2.0 * mu) / (2.0 * mu))
+        c = np.cos(mu) / norm
+        w_p = np.sin(mu) / mu
+        w_face = np.cos(mu)
+        w_center = np.ones_like(mu)
+        static = c / lam  # static modal response to a unit flux
+        # The complete static response is theta = 1/Bi everywhere; summing the kept terms
+        # smallest-first limits the cancellation in 1/Bi - sum.
+        def tail(w):
+            return float(1.0 / Bi - np.sum((static * w)[::-1]))
+        return cls(Bi, mu, lam, c, w_p, w_face, w_center,
+                   tail(w_p), tail(w_face), tail(w_center))
+
+    @property
+    def n_modes(self) -> int:
+        return self.mu.size
+
+    def profile_weights(self, x: np.ndarray) -> np.ndarray:
+        """Matrix W with theta(x_i) = W[i] . a (+ tail); the tail of a profile is not kept."""
+        return np.cos(np.outer(np.asarray(x, dtype=float), self.mu))
+
+
+def phi_functions(z: np.ndarray, order: int = 3) -> list[np.ndarray]:
+    """phi_1..phi_order of z (z <= 0), phi_k(z) = sum_j z^j/(j+k)!, stable near z = 0.
+
+    phi_0 = exp(z), phi_{k+1}(z) = (phi_k(z) - 1/k!) / z; the recurrence cancels badly for small |z|,
+    where a 20-term Taylor series is used instead.
+    """
+    z = np.asarray(z, dtype=float)
+    small = np.abs(z) < 0.5
+    zs = np.where(small, 1.0, z)  # avoid division by zero in the unused branch
+    out = []
+    prev = np.exp(z)
+    fact = 1.0
+    for k in range(1, order + 1):
+        direct = (prev - 1.0 / fact) / zs
+        fact_k = math.factorial(k)
+        series = np.zeros_like(z)
+        term = np.full_like(z, 1.0 / fact_k)
+        for j in range(20):
+            series = series + term
+            term = term * z / (j + k + 1)
+        val = np.where(small, series, direct)
+        out.append(val)
+        prev = val
+        fact = fact_k
+    return out
+
+
+# Closed forms of the kernels (14) (used by the tests and the docs, not by the stepper).
+def G_p(tau, Bi: float, n_terms: int = 2000) -> np.ndarray:
+    """G_p(tau) = 1/Bi - sum 2Bi / (mu^2 [Bi(Bi+1) + mu^2]) e^{-mu^2 tau}  (eq. 14)."""
+    mu = eigenvalues(Bi, n_terms)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    coef = 2.0 * Bi / (mu**2 * (Bi * (Bi + 1.0) + mu**2))
+    return 1.0 / Bi - np.exp(-np.outer(tau, mu**2)) @ coef
+
+
+def G_theta(x, tau, Bi: float, n_terms: int = 2000) -> np.ndarray:
+    """G_theta(x, tau) = 1/Bi - sum 2cos(mu x) / (cos mu [Bi(Bi+1) + mu^2]) e^{-mu^2 tau} (SPEC §4)."""
+    mu = eigenvalues(Bi, n_terms)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    coef = 2.0 * np.cos(mu * x) / (np.cos(mu) * (Bi * (Bi + 1.0) + mu**2))
+    return 1.0 / Bi - np.exp(-np.outer(tau, mu**2)) @ coef
