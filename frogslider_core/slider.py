@@ -269,7 +269,7 @@ class FrogSlider:
         M = m.n_modes
         self._hF, self._hT, self._dir = h_F, h_T, s["direction"]
         y = np.concatenate([s["a"], [s["z"], s["u"]]])
-        ltol = opts.tol * 0.05
+        ltol = opts.tol * 0.004  # calibrated: global error <= tol on the paper scenes (tests)
         h = min(s["h_next"], remaining)
         n = 0
         while True:

@@ -1,0 +1,187 @@
+"""FrogSlider FMU (FMI 2.0 co-simulation): a thin pythonfmu adapter over frogslider_core.
+
+The variables and capabilities are declared in VARIABLES below; the equations live in
+frogslider_core (SPEC §3). Time is the paper's tau. Errors (bad parameters, non-finite inputs,
+runaway, work caps) are raised as exceptions: pythonfmu turns them into fmi2Error with the
+message logged, and the core leaves its state untouched, so fmi2SetFMUstate can resume.
+"""
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.variables import Boolean, Real
+
+from frogslider_core import FrogSlider as Core
+from frogslider_core import OUTPUTS, Parameters, SolverOptions, __version__
+
+_DEFAULTS = Parameters()
+
+# (name, description) of every variable, grouped by causality (SPEC §9)
+INPUTS = [
+    ("h_F", "force history h_F(tau): drive m0*h_F in units of (12)"),
+    ("h_T", "ambient temperature history h_T(tau), in units of T0"),
+]
+PARAMETERS = [
+    ("Bi", "Biot number L*alpha_T/lambda1 (> 0)"),
+    ("gamma", "thermoelastic coupling E1*alpha1*a1/((1-2nu1)*lambda1) (>= 0)"),
+    ("eps1", "inertia parameter 2 P* t*^2/(m L) (>= 0)"),
+    ("m0", "force ratio F*/(2P*)"),
+    ("f_c", "Stribeck Coulomb level (>= 0)"),
+    ("f_s", "Stribeck static excess (>= 0); F_static = f_c + f_s"),
+    ("v_s", "Stribeck velocity (> 0), in units of v*"),
+    ("f_v", "viscous friction coefficient (>= 0)"),
+    ("z0", "initial displacement z(0)"),
+]
+OUTPUT_DESCRIPTIONS = {
+    "z": "plate displacement z = Z/L",
+    "zdot": "plate velocity dz/dtau",
+    "p": "contact pressure p = P/P* (= mean temperature, eq. 7)",
+    "theta": "contact (face) temperature theta(1, tau)",
+    "theta_center": "mid-plane temperature theta(0, tau)",
+    "friction": "friction force in units of (12): F(zdot)p sliding, m0*h_F stuck",
+    "stuck": "true while the plate sticks",
+}
+SCENE_OUTPUTS = OUTPUTS  # build_fmu.py --scene narrows this (lean scene FMU)
+
+
+class FrogSlider(Fmi2Slave):
+    author = "FrogSlider developers"
+    description = ("Frictional thermoelastic contact with self-excited stick-slip (the "
+                   "frog-slider); time is tau = t/t*")
+    version = __version__
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.05)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.h_F = 1.0
+        self.h_T = 1.0
+        for name, _ in PARAMETERS:
+            setattr(self, "_" + name, getattr(_DEFAULTS, name))
+        self._tol = None
+        self._t0 = 0.0
+        self._core = None     # built at exit_initialization_mode, parameters frozen from then
+        self._cache = None    # (core time, h_F, outputs)
+        for name, desc in INPUTS:
+            self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous,
+                                        description=desc, getter=self._input_getter(name),
+                                        setter=self._input_setter(name)))
+        for name, desc in PARAMETERS:
+            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed,
+                                        initial=Fmi2Initial.exact, description=desc,
+                                        getter=self._param_getter(name),
+                                        setter=self._param_setter(name)))
+        for name in SCENE_OUTPUTS:
+            var = Boolean if name == "stuck" else Real
+            self.register_variable(var(name, causality=Fmi2Causality.output,
+                                       variability=(Fmi2Variability.discrete if name == "stuck"
+                                                    else Fmi2Variability.continuous),
+                                       initial=Fmi2Initial.calculated,
+                                       description=OUTPUT_DESCRIPTIONS[name],
+                                       getter=self._output_getter(name)))
+
+    # ------------------------------------------------------------ accessors
+    def _input_getter(self, name):
+        return lambda: getattr(self, name)
+
+    def _input_setter(self, name):
+        def set_(value):
+            x = float(value)
+            if not math.isfinite(x):
+                self._fail(f"input {name} must be finite, got {name} = {x!r}")
+            setattr(self, name, x)
+        return set_
+
+    def _param_getter(self, name):
+        return lambda: getattr(self, "_" + name)
+
+    def _param_setter(self, name):
+        def set_(value):
+            if self._core is not None:
+                self._fail(f"parameter {name} is fixed after initialization "
+                           f"(tried {name} = {value!r})")
+            try:
+                Parameters(**{name: value})  # validates, naming the variable and its value
+            except ValueError as e:
+                self._fail(str(e))
+            setattr(self, "_" + name, float(value))
+        return set_
+
+    def _output_getter(self, name):
+        return lambda: self._outputs()[name]
+
+    def _fail(self, msg):
+        self.log(msg, Fmi2Status.error)
+        raise ValueError(msg)
+
+    def _params(self) -> Parameters:
+        return Parameters(**{name: getattr(self, "_" + name) for name, _ in PARAMETERS})
+
+    def _make_core(self) -> Core:
+        opts = SolverOptions(tol=self._tol) if self._tol else SolverOptions()
+        return Core(self._params(), options=opts)
+
+    def _outputs(self):
+        core = self._core
+        if core is None:  # before initialization: the initial state for the current parameters
+            try:
+                core = self._make_core()
+            except ValueError as e:
+                self._fail(str(e))
+        key = (core.time, self.h_F, id(core))
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, core.outputs(h_F=self.h_F, which=SCENE_OUTPUTS))
+        return self._cache[1]
+
+    # ------------------------------------------------------------- FMI calls
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t0 = float(start_time or 0.0)
+        if tolerance is not None and tolerance > 0:
+            self._tol = min(max(float(tolerance), 1e-13), 1e-2)
+
+    def exit_initialization_mode(self):
+        try:
+            self._core = self._make_core()
+        except ValueError as e:
+            self._fail(str(e))
+
+    def do_step(self, current_time, step_size):
+        core = self._core
+        if core is None:
+            self._fail("fmi2DoStep called before initialization")
+        t = core.time + self._t0
+        if abs(current_time - t) > 1e-9 * max(1.0, abs(t)):
+            self._fail(f"fmi2DoStep at currentCommunicationPoint = {current_time!r}, but the "
+                       f"FMU is at tau = {t!r}")
+        if not (math.isfinite(step_size) and step_size >= 0.0):
+            self._fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
+        try:
+            core.advance(step_size, self.h_F, self.h_T)
+        except (ValueError, RuntimeError) as e:
+            self._fail(f"doStep from tau = {t!r} by {step_size!r}: {e}")
+        return True
+
+    # ------------------------------------------------------ FMU state (all of it)
+    def _get_fmu_state(self):
+        return {"h_F": self.h_F, "h_T": self.h_T, "tol": self._tol, "t0": self._t0,
+                "params": self._params().to_dict(),
+                "core": None if self._core is None else self._core.get_state()}
+
+    def _set_fmu_state(self, state):
+        try:
+            params = Parameters.from_dict(state["params"])
+            for name, _ in PARAMETERS:
+                setattr(self, "_" + name, getattr(params, name))
+            self._tol, self._t0 = state["tol"], float(state["t0"])
+            self.h_F, self.h_T = float(state["h_F"]), float(state["h_T"])
+            if state["core"] is None:
+                self._core = None
+            else:
+                core = self._make_core()
+                core.set_state(state["core"])
+                self._core = core
+            self._cache = None
+        except (KeyError, TypeError, ValueError) as e:
+            self._fail(f"fmi2SetFMUstate: malformed state ({e})")

@@ -1,0 +1,178 @@
+"""Scenes: parameters + input histories + output grid, run in batch by ``simulate``.
+
+Inputs are constants, piecewise-constant tables [[tau_0, v_0], [tau_1, v_1], ...] (value v_i from
+tau_i on; before tau_0 the value is 0, as h_T(0-) = 0 in SPEC §3) or callables of tau, which are
+held constant over each output interval (zero-order hold, as a co-simulation master would).
+Scenes load from TOML files (stdlib ``tomllib``).
+"""
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .friction import make_law
+from .parameters import Parameters, SolverOptions
+from .slider import OUTPUTS, FrogSlider
+from .validation import check_finite, check_positive
+
+
+class Input:
+    """A zero-order-hold input history h(tau)."""
+
+    def __init__(self, name: str, spec):
+        self.name = name
+        self.fn: Callable[[float], float] | None = None
+        self.times = np.array([0.0])
+        self.values = np.array([1.0])
+        if callable(spec):
+            self.fn = spec
+        elif isinstance(spec, (int, float)):
+            self.values = np.array([check_finite(name, spec)])
+        else:
+            try:
+                table = np.array(spec, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name}: expected a number, a table [[tau, value], ...] or a "
+                                 f"callable, got {spec!r}") from None
+            if table.ndim != 2 or table.shape[1] != 2 or table.shape[0] < 1:
+                raise ValueError(f"{name}: a table must be a list of [tau, value] pairs")
+            if not np.all(np.isfinite(table)):
+                raise ValueError(f"{name}: table entries must be finite")
+            if np.any(np.diff(table[:, 0]) <= 0):
+                raise ValueError(f"{name}: table times must increase strictly")
+            self.times, self.values = table[:, 0], table[:, 1]
+
+    def value(self, t: float) -> float:
+        """The value held from t on."""
+        if self.fn is not None:
+            return check_finite(f"{self.name}({t!r})", self.fn(t))
+        k = np.searchsorted(self.times, t, side="right") - 1
+        return float(self.values[k]) if k >= 0 else 0.0
+
+    def breakpoints(self, t0: float, t1: float) -> list[float]:
+        if self.fn is not None:
+            return []
+        return [float(t) for t in self.times if t0 < t < t1]
+
+
+@dataclass
+class Scene:
+    """A batch run: what ``frogslider simulate`` and ``build_fmu.py --scene`` read."""
+
+    params: Parameters = field(default_factory=Parameters)
+    h_F: object = 1.0
+    h_T: object = 1.0
+    t_end: float = 20.0
+    dt: float = 0.05
+    tol: float = 1e-6
+    outputs: tuple = OUTPUTS
+    friction: dict | None = None
+    name: str = "scene"
+
+    def __post_init__(self):
+        check_positive("t_end", self.t_end)
+        check_positive("dt", self.dt)
+        unknown = [o for o in self.outputs if o not in OUTPUTS]
+        if unknown:
+            raise ValueError(f"unknown output(s) {unknown}; known: {list(OUTPUTS)}")
+        self.outputs = tuple(self.outputs)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scene":
+        d = dict(d)
+        known = {"name", "t_end", "dt", "tol", "outputs", "parameters", "inputs", "friction"}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"scene: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+        inputs = d.pop("inputs", {})
+        bad = set(inputs) - {"h_F", "h_T"}
+        if bad:
+            raise ValueError(f"scene: unknown input(s) {sorted(bad)}; known: h_F, h_T")
+        return cls(params=Parameters.from_dict(d.pop("parameters", {})),
+                   h_F=inputs.get("h_F", 1.0), h_T=inputs.get("h_T", 1.0), **d)
+
+    @classmethod
+    def load(cls, path) -> "Scene":
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        data.setdefault("name", Path(path).stem)
+        return cls.from_dict(data)
+
+    @classmethod
+    def builtin(cls, name: str) -> "Scene":
+        """A scene shipped with the package (``paper_eps400``, ``paper_eps586``, ``paper_eps800``)."""
+        files = resources.files("frogslider_core") / "scenes"
+        path = files / f"{name}.toml"
+        if not path.is_file():
+            names = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+            raise ValueError(f"no built-in scene {name!r}; available: {names}")
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+        data.setdefault("name", name)
+        return cls.from_dict(data)
+
+    def make_slider(self, **options) -> FrogSlider:
+        law = make_law(self.friction) if self.friction is not None else None
+        return FrogSlider(self.params, law=law,
+                          options=SolverOptions(tol=self.tol, **options))
+
+
+@dataclass
+class Result:
+    time: np.ndarray
+    values: dict
+    scene: Scene
+    stats: dict
+
+    def __getitem__(self, key):
+        return self.time if key == "time" else self.values[key]
+
+    def to_csv(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        names = list(self.values)
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time", *names])
+            for k, t in enumerate(self.time):
+                w.writerow([repr(float(t)), *(repr(float(self.values[n][k])) for n in names)])
+        return path
+
+
+def output_grid(t_end: float, dt: float) -> np.ndarray:
+    n = int(math.floor(t_end / dt + 1e-9))
+    grid = dt * np.arange(n + 1)
+    return grid if math.isclose(grid[-1], t_end, rel_tol=1e-12) else np.append(grid, t_end)
+
+
+def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> Result:
+    """Run ``scene`` on the core; outputs on the grid 0, dt, ..., t_end (SPEC §9 names)."""
+    slider = slider or scene.make_slider()
+    hF, hT = Input("h_F", scene.h_F), Input("h_T", scene.h_T)
+    grid = output_grid(scene.t_end, scene.dt)
+    values = {name: np.empty(grid.size) for name in scene.outputs}
+
+    def record(k):
+        out = slider.outputs(h_F=hF.value(grid[k]), which=scene.outputs)
+        for name in scene.outputs:
+            values[name][k] = out[name]
+
+    record(0)
+    for k in range(1, grid.size):
+        t0, t1 = grid[k - 1], grid[k]
+        cuts = [t0, *sorted(set(hF.breakpoints(t0, t1) + hT.breakpoints(t0, t1))), t1]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            slider.advance(b - a, hF.value(a), hT.value(a))
+        record(k)
+        if progress is not None:
+            progress(k, grid.size - 1)
+    stats = {"n_steps": slider.get_state()["n_steps"], "n_events": slider.get_state()["n_events"],
+             "n_modes": slider.modes.n_modes}
+    return Result(grid, values, scene, stats)
