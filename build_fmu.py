@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -61,6 +62,35 @@ def rewrite_fmu(fmu: Path, edit) -> None:
     tmp.replace(fmu)
 
 
+def add_status_shim(fmu: Path) -> bool:
+    """Put the status shim in front of pythonfmu's Linux binary (see native/fmi2_status_shim.c).
+
+    Returns False (and leaves the FMU as pythonfmu made it) where gcc is missing.
+    """
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        print("warning: no C compiler: FrogSlider.fmu keeps pythonfmu's binary, whose errors "
+              "are fmi2Fatal", file=sys.stderr)
+        return False
+    src = HERE / "fmu_src" / "native" / "fmi2_status_shim.c"
+    with tempfile.TemporaryDirectory() as tmpd:
+        so = Path(tmpd) / "shim.so"
+        subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", str(so),
+                        str(src), "-ldl", "-lpthread"], check=True)
+        shim = so.read_bytes()
+    inner_name = "binaries/linux64/FrogSlider.so"
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(fmu) as zsrc, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in zsrc.infolist():
+            data = zsrc.read(item.filename)
+            if item.filename == inner_name:
+                dst.writestr("binaries/linux64/FrogSlider_pythonfmu.so", data)
+                data = shim
+            dst.writestr(item.filename, data)
+    tmp.replace(fmu)
+    return True
+
+
 def build(out: Path = HERE / "dist") -> Path:
     from pythonfmu.builder import FmuBuilder
 
@@ -81,6 +111,8 @@ def build(out: Path = HERE / "dist") -> Path:
         finally:
             sys.path.remove(str(HERE))
     rewrite_fmu(Path(fmu), fix_model_structure)
+    if sys.platform.startswith("linux"):
+        add_status_shim(Path(fmu))
     return Path(fmu)
 
 

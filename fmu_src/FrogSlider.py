@@ -2,8 +2,10 @@
 
 The variables and capabilities are declared in VARIABLES below; the equations live in
 frogslider_core (SPEC §3). Time is the paper's tau. Errors (bad parameters, non-finite inputs,
-runaway, work caps) are raised as exceptions: pythonfmu turns them into fmi2Error with the
-message logged, and the core leaves its state untouched, so fmi2SetFMUstate can resume.
+runaway, work caps) are logged with status fmi2Error and the call returns normally: a Python
+exception would make pythonfmu 0.7 return fmi2Fatal and break the interpreter state, so the status
+shim (native/fmi2_status_shim.c, built by build_fmu.py) turns the logged error into the call's
+fmi2Error. The core leaves its state untouched on error, so fmi2SetFMUstate can resume.
 """
 import math
 
@@ -90,7 +92,7 @@ class FrogSlider(Fmi2Slave):
         def set_(value):
             x = float(value)
             if not math.isfinite(x):
-                self._fail(f"input {name} must be finite, got {name} = {x!r}")
+                return self._fail(f"input {name} must be finite, got {name} = {x!r}")
             setattr(self, name, x)
         return set_
 
@@ -100,21 +102,24 @@ class FrogSlider(Fmi2Slave):
     def _param_setter(self, name):
         def set_(value):
             if self._core is not None:
-                self._fail(f"parameter {name} is fixed after initialization "
-                           f"(tried {name} = {value!r})")
+                return self._fail(f"parameter {name} is fixed after initialization "
+                                  f"(tried {name} = {value!r})")
             try:
                 Parameters(**{name: value})  # validates, naming the variable and its value
             except ValueError as e:
-                self._fail(str(e))
+                return self._fail(str(e))
             setattr(self, "_" + name, float(value))
         return set_
 
     def _output_getter(self, name):
-        return lambda: self._outputs()[name]
+        def get():
+            out = self._outputs()
+            return 0.0 if out is None else out[name]  # never NaN: the call reports fmi2Error
+        return get
 
     def _fail(self, msg):
+        """Report an error without raising (see the module docstring); returns None."""
         self.log(msg, Fmi2Status.error)
-        raise ValueError(msg)
 
     def _params(self) -> Parameters:
         return Parameters(**{name: getattr(self, "_" + name) for name, _ in PARAMETERS})
@@ -129,7 +134,7 @@ class FrogSlider(Fmi2Slave):
             try:
                 core = self._make_core()
             except ValueError as e:
-                self._fail(str(e))
+                return self._fail(str(e))
         key = (core.time, self.h_F, id(core))
         if self._cache is None or self._cache[0] != key:
             self._cache = (key, core.outputs(h_F=self.h_F, which=SCENE_OUTPUTS))
@@ -148,19 +153,24 @@ class FrogSlider(Fmi2Slave):
             self._fail(str(e))
 
     def do_step(self, current_time, step_size):
+        # Returning True after _fail: the shim reports fmi2Error (False would mean fmi2Discard).
         core = self._core
         if core is None:
             self._fail("fmi2DoStep called before initialization")
+            return True
         t = core.time + self._t0
         if abs(current_time - t) > 1e-9 * max(1.0, abs(t)):
             self._fail(f"fmi2DoStep at currentCommunicationPoint = {current_time!r}, but the "
                        f"FMU is at tau = {t!r}")
+            return True
         if not (math.isfinite(step_size) and step_size >= 0.0):
             self._fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
+            return True
         try:
             core.advance(step_size, self.h_F, self.h_T)
         except (ValueError, RuntimeError) as e:
             self._fail(f"doStep from tau = {t!r} by {step_size!r}: {e}")
+        self._cache = None
         return True
 
     # ------------------------------------------------------ FMU state (all of it)
