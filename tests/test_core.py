@@ -1,0 +1,241 @@
+"""The stepping core: invariants, closed forms, state, bad input, stick-slip rules."""
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import simpson
+from scipy.optimize import brentq
+
+from frogslider_core import (Coulomb, FrogSlider, Parameters, SolverError, Tabulated, UserLaw,
+                             Stribeck)
+
+
+def run(slider, dt, n, h_F=1.0, h_T=1.0):
+    rows = []
+    for _ in range(n):
+        slider.advance(dt, h_F, h_T)
+        rows.append({"t": slider.time, **slider.outputs()})
+    return rows
+
+
+def col(rows, key):
+    return np.array([r[key] for r in rows], dtype=float)
+
+
+@pytest.mark.parametrize("eps1, window, stuck", [(400.0, (0.5, 4.0), False),
+                                                (800.0, (2.40, 2.80), True)])
+def test_energy_identity(eps1, window, stuck):
+    """dp/dtau = Q - Bi (theta(1) - h_T) integrated over a slip and a stick window (SPEC §3).
+
+    Q = gamma |friction * zdot| is recovered from the outputs; the windows avoid the kinks of Q
+    at transitions so that Simpson's rule is exact to ~1e-10.
+    """
+    P = Parameters(eps1=eps1)
+    s = FrogSlider(P, options={"tol": 1e-9})
+    s.advance(window[0], 1.0, 1.0)
+    rows = [{"t": s.time, **s.outputs()}] + run(s, 0.002, round((window[1] - window[0]) / 0.002))
+    t, p, th = col(rows, "t"), col(rows, "p"), col(rows, "theta")
+    assert np.all(col(rows, "stuck") == stuck)
+    Q = P.gamma * np.abs(col(rows, "friction") * col(rows, "zdot"))
+    rhs = Q - P.Bi * (th - 1.0)
+    assert abs((p[-1] - p[0]) - simpson(rhs, x=t)) < 1e-8
+
+
+def stribeck_root(m0, Bi, gamma):
+    f = lambda v: 0.045384 + 0.046685 * math.exp(-v / 20.0)
+    v = brentq(lambda v: f(v) - m0 / (1 + gamma * m0 * v / Bi), 1.0, 200.0, xtol=1e-14)
+    return v, 1.0 / (1.0 - gamma * f(v) * v / Bi)
+
+
+def test_eps400_settles_on_the_stationary_solution():
+    """SPEC §5: at long times eps1 = 400 slides steadily at v_st with theta uniform = p_st."""
+    v_st, p_st = stribeck_root(0.14, 5.0, 1.87)
+    assert abs(v_st - 27.80) < 5e-3 and abs(p_st - 2.456) < 1e-3
+    s = FrogSlider(eps1=400.0)
+    while s.time < 200.0 - 1e-9:
+        s.advance(1.0, 1.0, 1.0)
+    o = s.outputs()
+    assert abs(o["zdot"] - v_st) < 1e-6 * v_st
+    for k in ("p", "theta", "theta_center"):
+        assert abs(o[k] - p_st) < 1e-6 * p_st
+    assert not o["stuck"] and abs(o["friction"] - 0.14) < 1e-8
+
+
+def test_eps800_sticks_periodically():
+    """Paper Fig. 3, eps1 = 800: self-excited stick-slip, zdot returns to 0 and sticks."""
+    rows = run(FrogSlider(eps1=800.0), 0.01, 2000)
+    stuck = col(rows, "stuck").astype(bool)
+    starts = np.flatnonzero(stuck[1:] & ~stuck[:-1])
+    assert len(starts) >= 4
+    period = np.diff(col(rows, "t")[starts])[-2:]
+    assert np.all(np.abs(period - period.mean()) < 0.05)
+    zdot = col(rows, "zdot")
+    assert np.all(zdot[stuck] == 0.0) and np.all(zdot >= 0.0)
+    fr = col(rows, "friction")
+    assert np.allclose(fr[stuck], 0.14)  # stuck: friction equals the drive m0 h_F
+
+
+def test_starts_sliding_at_once_when_cold():
+    s = FrogSlider()
+    o = s.outputs(h_F=1.0)
+    assert o["p"] == 0.0 and not o["stuck"]
+    assert FrogSlider().outputs(h_F=0.0)["stuck"]
+    s.advance(0.01, 1.0, 1.0)
+    assert s.outputs()["zdot"] > 0
+
+
+def test_outputs_at_a_jump_of_h_T_are_continuous():
+    s = FrogSlider()
+    run(s, 0.05, 10)
+    before = s.outputs()
+    s.advance(0.0, 1.0, 3.0)  # no time passes: nothing changes
+    assert s.outputs() == before
+    s.advance(1e-9, 1.0, 3.0)
+    after = s.outputs()
+    for k in ("p", "zdot"):
+        assert abs(after[k] - before[k]) < 1e-6
+    # theta(1) moves like sqrt(tau - tau_jump); within ~1/mu_M^2 of the jump the quasi-static
+    # tail leads it by at most tail_face * Bi * dh (0.01 here), never the algebraic jump Bi dh / Bi
+    assert abs(after["theta"] - before["theta"]) < 0.02
+    # one communication step of 1e-4 later the tail transient is gone: compare to a tight run
+    ref = FrogSlider(options={"tol": 1e-10, "n_modes": 2000})
+    run(ref, 0.05, 10)
+    ref.advance(1e-4, 1.0, 3.0)
+    s.advance(1e-4 - 1e-9, 1.0, 3.0)
+    for k in ("p", "theta", "theta_center"):
+        assert abs(s.outputs()[k] - ref.outputs()[k]) < 1e-6
+
+
+def test_reversing_force_reverses_the_plate():
+    s = FrogSlider(eps1=800.0)
+    run(s, 0.05, 10)
+    rows = run(s, 0.01, 300, h_F=-1.0)
+    zdot = col(rows, "zdot")
+    assert zdot[-1] < 0 and np.all(np.isfinite(zdot))
+    assert np.all(col(rows, "p") >= 0)
+
+
+def test_negative_ambient_temperature_opens_the_contact():
+    s = FrogSlider(eps1=800.0)
+    run(s, 0.05, 20)
+    rows = run(s, 0.05, 200, h_T=-1.0)
+    p = col(rows, "p")
+    assert np.all(p >= 0) and p[-1] == 0.0
+    # free plate: zdot' = eps1 m0 h_F exactly, no friction, no heat
+    assert abs(rows[-1]["friction"]) == 0.0
+    dz = (rows[-1]["zdot"] - rows[-2]["zdot"]) / 0.05
+    assert abs(dz - 800.0 * 0.14) < 1e-6 * 800.0 * 0.14
+
+
+def test_state_roundtrip_is_bit_for_bit_and_json():
+    a = FrogSlider(eps1=800.0)
+    run(a, 0.05, 47)  # ends inside a stick phase or near one
+    state = json.loads(json.dumps(a.get_state()))
+    b = FrogSlider(eps1=800.0)
+    b.set_state(state)
+    c = a.copy()
+    ra, rb, rc = run(a, 0.05, 100), run(b, 0.05, 100), run(c, 0.05, 100)
+    assert ra == rb == rc
+
+
+def test_state_is_not_shared_by_reference():
+    a = FrogSlider()
+    state = a.get_state()
+    run(a, 0.05, 5)
+    b = FrogSlider()
+    b.set_state(state)
+    assert b.time == 0.0 and b.outputs()["p"] == 0.0
+
+
+@pytest.mark.parametrize("bad, msg", [
+    (dict(Bi=0.0), "Bi must be > 0, got Bi = 0.0"),
+    (dict(Bi=-1.0), "Bi = -1.0"),
+    (dict(eps1=-1.0), "eps1 must be >= 0, got eps1 = -1.0"),
+    (dict(v_s=0.0), "v_s must be > 0"),
+    (dict(f_c=-0.1), "f_c must be >= 0"),
+    (dict(f_s=-0.1), "f_s must be >= 0"),
+    (dict(f_v=-1.0), "f_v must be >= 0"),
+    (dict(m0=math.inf), "m0 must be finite, got m0 = inf"),
+    (dict(gamma=math.nan), "gamma must be finite"),
+    (dict(z0=math.nan), "z0 must be finite"),
+])
+def test_bad_parameters_name_the_value(bad, msg):
+    with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(".", r"\.")):
+        FrogSlider(**bad)
+
+
+@pytest.mark.parametrize("args, msg", [
+    ((0.05, math.nan, 1.0), "h_F must be finite, got h_F = nan"),
+    ((0.05, 1.0, math.inf), "h_T must be finite, got h_T = inf"),
+    ((-0.1, 1.0, 1.0), "dt must be >= 0"),
+    ((math.nan, 1.0, 1.0), "dt must be finite"),
+])
+def test_bad_inputs_raise_and_keep_state(args, msg):
+    s = FrogSlider()
+    run(s, 0.05, 3)
+    before = s.get_state()
+    with pytest.raises(ValueError, match=msg):
+        s.advance(*args)
+    assert s.get_state() == before
+
+
+def test_runaway_is_a_clear_error_and_keeps_state():
+    # friction heat is self-limiting (p grows until the plate sticks): p_max caps it earlier
+    s = FrogSlider(gamma=5.0, m0=10.0, options={"p_max": 100.0})
+    with pytest.raises(SolverError, match="thermal runaway: p = .* exceeds p_max"):
+        for _ in range(400):
+            s.advance(0.05, 1.0, 1.0)
+    st = s.get_state()
+    assert all(np.isfinite(st["a"])) and s.outputs()["p"] <= 100.0
+
+
+def test_set_state_rejects_foreign_states():
+    s = FrogSlider()
+    st = s.get_state()
+    with pytest.raises(ValueError, match="other parameters"):
+        FrogSlider(eps1=10.0).set_state(st)
+    bad = dict(st, a=st["a"][:-1])
+    with pytest.raises(ValueError, match="malformed"):
+        FrogSlider().set_state(bad)
+
+
+def test_error_converges_as_tolerance_tightens():
+    def final(tol):
+        s = FrogSlider(eps1=800.0, options={"tol": tol, "n_modes": 400})
+        run(s, 0.5, 12)
+        return np.array([s.outputs()[k] for k in ("zdot", "p", "theta")])
+    ref = final(1e-10)
+    errs = [np.max(np.abs(final(t) - ref) / np.abs(ref)) for t in (1e-4, 1e-6, 1e-8)]
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 1e-7
+
+
+def test_friction_laws_are_pluggable():
+    base = run(FrogSlider(eps1=800.0), 0.1, 50)
+    u = np.linspace(0.0, 400.0, 4001)
+    table = Tabulated(u, Stribeck().magnitude(u))
+    tab = run(FrogSlider(eps1=800.0, law=table), 0.1, 50)
+    assert max(abs(a["zdot"] - b["zdot"]) for a, b in zip(base, tab)) < 0.05
+    user = UserLaw(lambda v: 0.045384 + 0.046685 * math.exp(-v / 20.0))
+    usr = run(FrogSlider(eps1=800.0, law=user, options={"tol": 1e-5}), 0.1, 50)
+    assert max(abs(a["zdot"] - b["zdot"]) for a, b in zip(base, usr)) < 1e-3
+    coul = run(FrogSlider(eps1=800.0, law=Coulomb(0.09)), 0.1, 50)
+    assert all(np.isfinite(r["zdot"]) for r in coul)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(st.floats(1e-3, 2.0), st.floats(-2.0, 2.0), st.floats(-1.0, 2.0)),
+                min_size=1, max_size=12))
+def test_any_held_inputs_give_finite_outputs(steps):
+    s = FrogSlider(eps1=800.0, options={"tol": 1e-5})
+    for dt, hF, hT in steps:
+        s.advance(dt, hF, hT)
+        o = s.outputs()
+        assert all(math.isfinite(float(v)) for v in o.values())
+        assert o["p"] >= 0.0
+        if o["stuck"]:
+            assert o["zdot"] == 0.0
