@@ -42,7 +42,8 @@ def transfer_H(s, Bi: float):
     qs = np.where(small, 1.0, q)
     e = np.exp(-2.0 * qs)
     T_big = -np.expm1(-2.0 * qs) / (qs * (1.0 + e))
-    T_small = 1.0 - s / 3.0 + 2.0 * s ** 2 / 15.0 - 17.0 * s ** 3 / 315.0
+    z = np.where(small, s, 0.0)
+    T_small = 1.0 - z / 3.0 + 2.0 * z ** 2 / 15.0 - 17.0 * z ** 3 / 315.0
     T = np.where(small, T_small, T_big)
     return T / (s * T + Bi)
 
