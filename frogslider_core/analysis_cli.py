@@ -109,7 +109,8 @@ def _cmd_stability(args) -> int:
         rows.append(row)
     cols = ["v_st", "p_st", "eps_crit", "omega", "period", "static_unstable"]
     cols += ["n_unstable"] if args.eps1 is not None else []
-    text = (_table(rows, cols) + "\n" + "\n".join(f"v_st = {r['v_st']:.6g}: {r['note']}" for r in rows)
+    notes = "\n".join(f"v_st = {r['v_st']:.6g}: {r['note']}" for r in rows)
+    text = (_table(rows, cols) + "\n" + notes
             if rows else f"no stationary root of (16) on (0, {args.v_max:g}]")
     return _emit(args, {"roots": rows}, text)
 
@@ -131,12 +132,12 @@ def register(subparsers) -> None:
     """Add the ``scales``, ``stationary`` and ``stability`` subcommands."""
     p = subparsers.add_parser("scales", help="physical scales and groups, eqs. (8)-(10)",
                               description="Scales (8)-(10); defaults: the paper's steel plate.")
-    for flag, dest, unit in [("--E", "E", "Pa"), ("--nu", "nu", "-"), ("--lambda", "lam", "W/(m K)"),
-                             ("--a", "a", "m^2/s"), ("--alpha", "alpha", "1/K"), ("--L", "L", "m"),
-                             ("--T0", "T0", "K")]:
+    for flag, dest, unit in [("--E", "E", "Pa"), ("--nu", "nu", "-"),
+                             ("--lambda", "lam", "W/(m K)"), ("--a", "a", "m^2/s"),
+                             ("--alpha", "alpha", "1/K"), ("--L", "L", "m"), ("--T0", "T0", "K")]:
         p.add_argument(flag, dest=dest, type=float, default=STEEL[dest],
                        help=f"[{unit}] (default {STEEL[dest]:g}, steel)")
-    p.add_argument("--alpha_T", type=float, default=None, help="heat transfer coeff. [W/(m^2 K)] -> Bi")
+    p.add_argument("--alpha_T", type=float, default=None, help="heat transfer [W/(m^2 K)] -> Bi")
     p.add_argument("--m", type=float, default=None, help="mass per contact area [kg/m^2] -> eps1")
     p.add_argument("--F_star", type=float, default=None, help="drive per contact area [Pa] -> m0")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -29,6 +29,12 @@ class FrictionLaw:
         v = np.asarray(v, dtype=float)
         return np.sign(v) * self.smooth(np.abs(v))
 
+    def derivative(self, u):
+        """df/du; central differences unless a law knows better."""
+        u = np.asarray(u, dtype=float)
+        h = 1e-6 * (1.0 + np.abs(u))
+        return (self.smooth(u + h) - self.smooth(u - h)) / (2.0 * h)
+
     def magnitude(self, u):
         """f(u) for u >= 0."""
         return self.smooth(np.abs(u))
@@ -52,9 +58,6 @@ class Stribeck(FrictionLaw):
 
     def smooth(self, u):
         return self.f_c + self.f_s * np.exp(-np.asarray(u) / self.v_s) + self.f_v * np.asarray(u)
-
-    def smooth_scalar(self, u: float) -> float:
-        return self.f_c + self.f_s * math.exp(-u / self.v_s) + self.f_v * u
 
     def derivative(self, u):
         """df/du for u > 0 (used by the stability analysis, SPEC §6)."""
@@ -97,6 +100,11 @@ class Tabulated(FrictionLaw):
         self.static = float(f[0])
         self._slope0 = (f[1] - f[0]) / (u[1] - u[0])
         self._slope1 = (f[-1] - f[-2]) / (u[-1] - u[-2])
+
+    def derivative(self, u):
+        u = np.asarray(u, dtype=float)
+        k = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, self.u.size - 2)
+        return (self.f[k + 1] - self.f[k]) / (self.u[k + 1] - self.u[k])
 
     def smooth(self, u):
         u = np.asarray(u, dtype=float)

@@ -4,8 +4,9 @@
 co-simulation master does). Internally:
 - while stuck, the thermal modes have a closed-form solution (Q = 0, constant h_T); the break-away
   instant (F_static p = |m0 h_F|) is located on it;
-- while slipping, ETDRK4 with step doubling integrates modes + (z, u), u = zdot along the slip
-  direction; the stop u = 0 is located by bisection on the step size with the same integrator.
+- while slipping, exponential Radau collocation (``collocation``) with step doubling integrates
+  modes + (z, u), u = zdot along the slip direction; the stop u = 0 is located by Newton on the
+  step length with the same integrator.
 The state (``get_state``/``set_state``) is plain JSON and restores bit-for-bit.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ import math
 import numpy as np
 
 from .friction import FrictionLaw
-from .integrator import ETDRK4
+from .collocation import CollocationFailure, ExpRadau, SlipProblem, dense_u, solve_step
 from .parameters import Parameters, SolverOptions
 from .stickslip import first_true, holds_stick, slip_direction
 from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
@@ -49,13 +50,9 @@ class FrogSlider:
         self.F_static = float(self.law.static)
         n = options.n_modes or modes_for_tolerance(options.tol)
         self.modes = ThermalModes.build(params.Bi, n)
-        m = self.modes
-        self._L = np.concatenate([-m.lam, [0.0, 0.0]])
-        self._etd = ETDRK4(self._L, self._rhs)
-        # inputs of the current slip phase, read by _rhs
-        self._hF = 1.0
-        self._hT = 1.0
-        self._dir = 1.0
+        self._col = ExpRadau(self.modes, K=4)
+        self._ltol_factor = 0.1
+        self._h_max = 2.0
         self.reset()
 
     # ----------------------------------------------------------------- state
@@ -125,21 +122,6 @@ class FrogSlider:
         den = 1.0 - m.tail_p * heat_gain
         p = num / den
         return p if p > 0.0 else 0.0
-
-    def _rhs(self, y: np.ndarray) -> np.ndarray:
-        """N(y) for y = [a, z, u] while slipping in direction d (eqs. 11-12, SPEC §3)."""
-        P = self.params
-        M = self.modes.n_modes
-        u = y[M + 1]
-        f = float(self.law.smooth(u))
-        heat_gain = P.gamma * f * u  # Q = gamma |F(zdot) zdot| p, continued smoothly below u = 0
-        p = self._pressure(y[:M], heat_gain, self._hT)
-        g = P.Bi * self._hT + heat_gain * p
-        out = np.empty_like(y)
-        out[:M] = self.modes.c * g
-        out[M] = self._dir * u
-        out[M + 1] = P.eps1 * (self._dir * P.m0 * self._hF - f * p)
-        return out
 
     def _stuck_modes(self, a: np.ndarray, s: np.ndarray, h_T: float) -> np.ndarray:
         """Closed-form modal amplitudes after times s while stuck (Q = 0): rows are times."""
@@ -264,39 +246,49 @@ class FrogSlider:
         s["u"] = 0.0
 
     def _advance_slip(self, s, remaining, h_F, h_T, xtol):
-        """Slip: adaptive ETDRK4 until the end of the step or the stop u = 0 (returns (event, n))."""
-        P, m, opts = self.params, self.modes, self.options
-        M = m.n_modes
-        self._hF, self._hT, self._dir = h_F, h_T, s["direction"]
-        y = np.concatenate([s["a"], [s["z"], s["u"]]])
-        ltol = opts.tol * 0.004  # calibrated: global error <= tol on the paper scenes (tests)
+        """Slip: adaptive exponential collocation until the end of the step or the stop u = 0.
+
+        Step doubling controls the error of (z, u, p, theta(1), theta(0)); the accepted value is
+        the two-half-step one. Returns (event, number of attempted steps).
+        """
+        P, opts, col = self.params, self.options, self._col
+        d = s["direction"]
+        prob = SlipProblem(P.eps1, P.gamma, P.Bi, d * P.m0 * h_F, h_T, d, self.law)
+        a0, z0, u0 = s["a"], s["z"], s["u"]
+        ltol = opts.tol * self._ltol_factor
         h = min(s["h_next"], remaining)
         n = 0
         while True:
             n += 1
-            if n > opts.max_steps:
+            if n > 200:
                 raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
-            y1, y2, ye = self._etd.double_step(y, h)
-            err = self._error(y1, y2, y, ltol)
-            if err <= 1.0 and np.all(np.isfinite(ye)):
+            try:
+                full = solve_step(col, prob, a0, z0, u0, h)
+                mid = solve_step(col, prob, a0, z0, u0, 0.5 * h)
+                half = solve_step(col, prob, mid[0], mid[1], float(mid[2][-1]), 0.5 * h)
+                err = self._error(full, half, ltol)
+            except CollocationFailure:
+                err = math.inf
+            if err <= 1.0:
                 break
-            h *= max(0.2, 0.9 * err ** -0.2) if np.isfinite(err) else 0.2
+            h *= max(0.1, 0.9 * err ** (-1.0 / (col.order + 1))) if math.isfinite(err) else 0.25
             if h < 1e-14 * max(1.0, s["t"]):
                 raise SolverError(f"step size underflow at tau = {s['t']!r}")
-        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -0.2))
+        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** (-1.0 / (col.order + 1))))
         if h < remaining:
-            s["h_next"] = min(h * fac, 1.0)
+            s["h_next"] = min(h * fac, self._h_max)
         else:  # a step truncated at the communication point does not shrink the next one
-            s["h_next"] = max(s["h_next"], min(h * fac, 1.0))
-        event = ye[M + 1] < 0.0
+            s["h_next"] = max(s["h_next"], min(h * fac, self._h_max))
+        a1, z1, u1 = half[0], half[1], float(half[2][-1])
+        # the stop u = 0: at the end, or inside (either half's collocation polynomial dips below)
+        x = np.linspace(0.0, 1.0, 17)[1:]
+        event = u1 < 0.0 or np.any(dense_u(col, u0, mid[2], x) < 0.0) or \
+            np.any(dense_u(col, float(mid[2][-1]), half[2], x) < 0.0)
         if event:
-            h = first_true(lambda hh: self._etd.double_step(y, hh)[2][M + 1] < 0.0, 0.0, h, xtol)
-            ye = self._etd.double_step(y, h)[2]
-        s["a"] = ye[:M]
-        s["z"] = float(ye[M])
-        s["u"] = float(ye[M + 1])
+            h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h, xtol)
+        s["a"], s["z"], s["u"] = a1, z1, u1
         s["t"] += h
-        p = self._pressure(s["a"], P.gamma * float(self.law.smooth(s["u"])) * s["u"], h_T)
+        p = self._pressure(a1, P.gamma * float(self.law.smooth(u1)) * u1, h_T)
         if not p <= opts.p_max:
             raise SolverError(f"thermal runaway: p = {p:.6g} exceeds p_max = {opts.p_max:g} at tau "
                               f"= {s['t']:.6g} (gamma = {P.gamma!r}: no bounded stationary state "
@@ -309,13 +301,49 @@ class FrogSlider:
                 s["direction"] = slip_direction(h_F, -s["direction"])
         return event, n
 
-    def _error(self, y1, y2, y0, ltol) -> float:
+    def _locate_stop(self, prob, a0, z0, u0, h, xtol):
+        """First h* in (0, h] with u(h*) = 0: Newton on the step length (u' known at the end),
+        safeguarded by bisection on the bracket; returns (h*, end state)."""
+        col = self._col
+        lo, hi = 0.0, h
+        x = np.linspace(0.0, 1.0, 65)[1:]
+        sol = solve_step(col, prob, a0, z0, u0, h)
+        # bracket from the dense output of the full step: first sample below zero
+        dense = dense_u(col, u0, sol[2], x)
+        below = np.flatnonzero(dense < 0.0)
+        if below.size:
+            hi = h * x[below[0]]
+            lo = h * x[below[0] - 1] if below[0] > 0 else 0.0
+        guess = 0.5 * (lo + hi)
+        for _ in range(200):
+            sol = solve_step(col, prob, a0, z0, u0, guess)
+            u = float(sol[2][-1])
+            if u < 0.0:
+                hi = guess
+            else:
+                lo = guess
+            if hi - lo <= xtol or u == 0.0:
+                break
+            du = prob.eps1 * (prob.drive - float(prob.law.smooth(u)) * float(sol[4][-1]))
+            nxt = guess - u / du if du != 0.0 else 0.5 * (lo + hi)
+            if not lo < nxt < hi:
+                nxt = 0.5 * (lo + hi)
+            if abs(nxt - guess) <= xtol:
+                # converged: step to the side just past the stop
+                nxt = hi if u > 0.0 else guess
+                sol = solve_step(col, prob, a0, z0, u0, nxt)
+                guess = nxt
+                break
+            guess = nxt
+        return guess, (sol[0], sol[1], 0.0)
+
+    def _error(self, full, half, ltol) -> float:
         """Scaled step-doubling error on the outputs (z, u, p, theta(1), theta(0))."""
         m = self.modes
-        M = m.n_modes
-        d = y2 - y1
-        da = d[:M]
-        errs = np.array([d[M], d[M + 1], m.w_p @ da, m.w_face @ da, m.w_center @ da]) / 15.0
-        a2 = y2[:M]
-        vals = np.array([y2[M], y2[M + 1], m.w_p @ a2, m.w_face @ a2, m.w_center @ a2])
-        return float(np.max(np.abs(errs) / (ltol * (1.0 + np.abs(vals)))))
+        da = half[0] - full[0]
+        vals = np.array([half[1], half[2][-1], m.w_p @ half[0], m.w_face @ half[0],
+                         m.w_center @ half[0]])
+        diffs = np.array([half[1] - full[1], half[2][-1] - full[2][-1], m.w_p @ da,
+                          m.w_face @ da, m.w_center @ da])
+        est = np.abs(diffs) / (2.0 ** self._col.order - 1.0)
+        return float(np.max(est / (ltol * (1.0 + np.abs(vals)))))

@@ -103,7 +103,8 @@ def count_unstable_roots(eps1: float, v_st: float, p_st: float, Bi: float, gamma
     Raises ValueError if a root lies on (or numerically at) the imaginary axis."""
     lin = _Linearisation(v_st, p_st, Bi, gamma, law)
     eps1 = check_nonnegative("eps1", eps1)
-    K = 1.0 + eps1 * lin.p * (abs(lin.Fp) + lin.gamma * lin.F ** 2 / lin.Bi) + lin.gamma * lin.F * lin.v
+    K = (1.0 + eps1 * lin.p * (abs(lin.Fp) + lin.gamma * lin.F ** 2 / lin.Bi)
+         + lin.gamma * lin.F * lin.v)  # |D(i w) - i w| <~ K
     w = np.concatenate(([0.0], np.geomspace(1e-9, 1e5 * K, int(n_omega))))
     d = lin.D(1j * w, eps1)
     if d[0].real == 0.0:
@@ -141,7 +142,8 @@ def critical_eps(v_st: float, p_st: float, Bi: float, gamma: float, law=None,
     every eps1 > 0, "static_unstable": True) or because no pair crosses (stable for all eps1).
     """
     lin = _Linearisation(v_st, p_st, Bi, gamma, law)
-    lo, hi = (check_positive("omega_min", omega_range[0]), check_positive("omega_max", omega_range[1]))
+    lo = check_positive("omega_min", omega_range[0])
+    hi = check_positive("omega_max", omega_range[1])
 
     def g(w: float) -> float:
         s = 1j * w

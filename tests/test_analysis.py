@@ -223,7 +223,8 @@ def test_cli_stationary_and_stability_json(capsys):
     assert code == 0 and len(roots) == 1 and round(roots[0]["v_st"], 2) == 27.80
     code, out, _ = run_cli(["stability", "--json"], capsys)
     r = json.loads(out)["roots"][0]
-    assert code == 0 and f"{r['eps_crit']:.4g}" == "586.5" and r["omega"] == pytest.approx(1.291, abs=5e-4)
+    assert code == 0 and f"{r['eps_crit']:.4g}" == "586.5"
+    assert r["omega"] == pytest.approx(1.291, abs=5e-4)
     code, out, _ = run_cli(["stability", "--law", "coulomb", "--json"], capsys)
     r = json.loads(out)["roots"][0]
     assert r["eps_crit"] is None and r["static_unstable"] is False and "stable" in r["note"]

@@ -1,0 +1,167 @@
+"""Exponential Radau IIA collocation for the slip phase (modes + mechanics), SPEC §3-§4.
+
+Why not a plain exponential Runge-Kutta: the heat input enters the modes through the boundary,
+a_m' = -mu_m^2 a_m + c_m g(tau) with c_m ~ 1/mu_m, and exponential RK methods then lose order
+(observed order 2.5 for ETDRK4 on this problem). Here the scalar flux g = Bi h_T + Q is the
+collocation unknown: on a step it is the polynomial through its values at the K Radau nodes, every
+mode is integrated *exactly* for that polynomial (phi-functions), and the mechanics (z, u) use the
+Radau IIA formulas on the same nodes. The nonlinear system has only 2K unknowns (u_j, g_j), solved by
+Newton with the exact Jacobian; the M modes enter through K x K and K x M matrices cached per step
+size. Order 2K-1 at the step end for the smooth part (K = 4: order 7), stiffly accurate.
+"""
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import legendre as leg
+
+from .thermal_modes import ThermalModes, phi_functions
+
+
+def radau_iia(K: int):
+    """Nodes c (c_K = 1) and matrix A of the K-stage Radau IIA method on [0, 1]."""
+    if K == 1:
+        c = np.array([1.0])
+    else:
+        # zeros of P_K(2x-1) - P_{K-1}(2x-1): the right Radau points
+        coef = np.zeros(K + 1)
+        coef[K], coef[K - 1] = 1.0, -1.0
+        x = np.sort(np.real(leg.legroots(coef)))
+        c = (x + 1.0) / 2.0
+        c[-1] = 1.0
+    V = np.vander(c, K, increasing=True)          # V[j, k] = c_j^k
+    L = np.linalg.inv(V).T                         # l_i(x) = sum_k L[i, k] x^k
+    powers = np.arange(1, K + 1)
+    A = np.array([[np.sum(L[i] * cj**powers / powers) for i in range(K)] for cj in c])
+    return c, A, L
+
+
+@dataclass
+class StepCoefficients:
+    E_nodes: np.ndarray   # (K, M) exp(-lam c_j h)
+    WpE: np.ndarray       # (K, M) w_p * E_nodes: free response of p at the nodes
+    B: np.ndarray         # (K, K) p_j = WpE_j . a0 + B_j . g   (quasi-static tail on the diagonal)
+    CW_end: np.ndarray    # (M, K) a(h) = E_end a0 + CW_end @ g
+    E_end: np.ndarray
+
+
+class ExpRadau:
+    """One collocation step of length h from (a0, z0, u0) with held inputs."""
+
+    def __init__(self, modes: ThermalModes, K: int = 4, cache_size: int = 24):
+        self.modes = modes
+        self.K = K
+        self.c, self.A, self.L = radau_iia(K)
+        self.order = 2 * K - 1
+        self._fact = np.array([math.factorial(k) for k in range(K)], dtype=float)
+        self._cache: OrderedDict = OrderedDict()
+        self._cache_size = cache_size
+        self.n_solves = 0
+
+    def coefficients(self, h: float) -> StepCoefficients:
+        co = self._cache.get(h)
+        if co is not None:
+            self._cache.move_to_end(h)
+            return co
+        m, K, c = self.modes, self.K, self.c
+        z = -np.outer(c * h, m.lam)                     # (K, M)
+        phis = phi_functions(z, order=K)                 # phi_1..phi_K, each (K, M)
+        # W[j, i, m] = h sum_k L[i, k] k! c_j^(k+1) phi_{k+1}(-lam c_j h)
+        P = np.stack(phis, axis=1)                       # (K_nodes, K_orders, M)
+        scale = (self._fact[None, :] * c[:, None] ** np.arange(1, K + 1)[None, :])  # (K, K)
+        W = h * np.einsum("ik,jk,jkm->jim", self.L, scale, P)
+        E_nodes = np.exp(z)
+        B = np.einsum("m,jim->ji", m.w_p * m.c, W) + m.tail_p * np.eye(K)
+        co = StepCoefficients(E_nodes, m.w_p * E_nodes, B, (m.c[None, :] * W[-1]).T,
+                              E_nodes[-1])
+        self._cache[h] = co
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return co
+
+
+@dataclass(frozen=True)
+class SlipProblem:
+    """Held inputs and constants of one slip phase: u' = eps1 (drive - f(u) p), eq. (12)."""
+
+    eps1: float
+    gamma: float
+    Bi: float
+    drive: float        # d * m0 * h_F, the drive along the slip direction d
+    h_T: float
+    direction: float
+    law: object         # FrictionLaw: smooth(u), derivative(u)
+
+
+class CollocationFailure(ArithmeticError):
+    pass
+
+
+def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: float,
+               guess=None):
+    """Newton on (u_j, g_j), j = 1..K. Returns (a_end, z_end, U, G, P) or raises CollocationFailure."""
+    K = col.K
+    co = col.coefficients(h)
+    P0 = co.WpE @ a0
+    law = prob.law
+    hA = h * col.A
+    if guess is None:
+        f0 = float(law.smooth(u0))
+        p0 = max(0.0, P0[0])
+        U = u0 + col.c * h * prob.eps1 * (prob.drive - f0 * p0)
+        G = np.full(K, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0)
+    else:
+        U, G = guess
+    eye = np.eye(K)
+    with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught just below
+        return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, eye)
+
+
+def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, eye):
+    K = col.K
+    law = prob.law
+    for it in range(30):
+        p_raw = P0 + co.B @ G
+        open_ = p_raw <= 0.0
+        p = np.where(open_, 0.0, p_raw)
+        Bm = np.where(open_[:, None], 0.0, co.B)
+        f = law.smooth(U)
+        fp = law.derivative(U)
+        R1 = U - u0 - hA @ (prob.eps1 * (prob.drive - f * p))
+        R2 = G - prob.Bi * prob.h_T - prob.gamma * f * U * p
+        if not (np.all(np.isfinite(R1)) and np.all(np.isfinite(R2))):
+            raise CollocationFailure("Newton iterate left the domain")
+        J = np.empty((2 * K, 2 * K))
+        J[:K, :K] = eye + hA * (prob.eps1 * fp * p)[None, :]
+        J[:K, K:] = prob.eps1 * (hA * f[None, :]) @ Bm
+        J[K:, :K] = np.diag(-prob.gamma * (fp * U + f) * p)
+        J[K:, K:] = eye - prob.gamma * (f * U)[:, None] * Bm
+        try:
+            dX = np.linalg.solve(J, np.concatenate([R1, R2]))
+        except np.linalg.LinAlgError:
+            raise CollocationFailure("singular Newton matrix") from None
+        U = U - dX[:K]
+        G = G - dX[K:]
+        if not (np.all(np.isfinite(U)) and np.all(np.isfinite(G))):
+            raise CollocationFailure("Newton diverged")
+        if np.all(np.abs(dX[:K]) <= 1e-13 * (1.0 + np.abs(U))) and \
+                np.all(np.abs(dX[K:]) <= 1e-13 * (1.0 + np.abs(G))):
+            break
+    else:
+        raise CollocationFailure("Newton did not converge")
+    col.n_solves += 1
+    p_raw = P0 + co.B @ G
+    P = np.maximum(p_raw, 0.0)
+    a_end = co.E_end * a0 + co.CW_end @ G
+    z_end = z0 + prob.direction * float(hA[-1] @ U)
+    return a_end, z_end, U, G, P
+
+
+def dense_u(col: ExpRadau, u0: float, U: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Collocation polynomial of u at fractions x of the step (through u0 and the nodes)."""
+    nodes = np.concatenate([[0.0], col.c])
+    vals = np.concatenate([[u0], U])
+    return np.polyval(np.polyfit(nodes, vals, len(nodes) - 1), x)
