@@ -2,12 +2,16 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 from pathlib import Path
 
 from .plotting import plot_run
 from .scene import Scene, simulate
+
+
+COMMAND_MODULES = ["analysis_cli"]
 
 
 def _progress(k, n):
@@ -46,12 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--fmu", nargs="?", const="", default=None, metavar="FMU",
                      help="run the built FMU through fmpy (default dist/FrogSlider.fmu)")
     sim.set_defaults(func=cmd_simulate)
-    try:
-        from . import analysis_cli
-    except ImportError:
-        analysis_cli = None
-    if analysis_cli is not None:
-        analysis_cli.register(sub)
+    # each command family lives in its own module with a register(subparsers) function
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{name}").register(sub)
     return ap
 
 
