@@ -214,6 +214,20 @@ def test_error_converges_as_tolerance_tightens():
     assert errs[2] < 1e-7
 
 
+def test_face_temperature_converges_with_the_tolerance_driven_mode_count():
+    """theta(1) carries the slowest mode tail (weights 2/mu^2): tighter tol -> more modes -> closer."""
+    def theta(tol, n_modes=None):
+        s = FrogSlider(eps1=800.0, options={"tol": tol, "n_modes": n_modes})
+        out = []
+        for _ in range(60):
+            s.advance(0.05, 1.0, 1.0)
+            out.append(s.outputs()["theta"])
+        return np.array(out)
+    ref = theta(1e-11, n_modes=6000)
+    errs = [np.max(np.abs(theta(t) - ref)) / np.max(ref) for t in (1e-5, 1e-7, 1e-9)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-9
+
+
 def test_friction_laws_are_pluggable():
     base = run(FrogSlider(eps1=800.0), 0.1, 50)
     u = np.linspace(0.0, 400.0, 4001)
