@@ -121,7 +121,7 @@ class Scene:
     def make_slider(self, **options) -> FrogSlider:
         law = make_law(self.friction) if self.friction is not None else None
         return FrogSlider(self.params, law=law,
-                          options=SolverOptions(tol=self.tol, **options))
+                          options=SolverOptions(tol=self.tol, outputs=self.outputs, **options))
 
 
 @dataclass

@@ -18,12 +18,11 @@ import numpy as np
 
 from .friction import FrictionLaw
 from .collocation import CollocationFailure, ExpRadau, SlipProblem, dense_u, solve_step
-from .parameters import Parameters, SolverOptions
+from .parameters import OUTPUTS, Parameters, SolverOptions
 from .stickslip import first_true, holds_stick, slip_direction
 from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
 from .validation import check_finite, check_nonnegative
 
-OUTPUTS = ("z", "zdot", "p", "theta", "theta_center", "friction", "stuck")
 STATE_VERSION = 1
 
 
@@ -48,7 +47,7 @@ class FrogSlider:
         self.options = options
         self.law = law if law is not None else params.friction_law()
         self.F_static = float(self.law.static)
-        n = options.n_modes or modes_for_tolerance(options.tol)
+        n = options.n_modes or modes_for_tolerance(options.tol, options.outputs)
         self.modes = ThermalModes.build(params.Bi, n)
         self._col = ExpRadau(self.modes, K=4)
         self._ltol_factor = 0.1
@@ -338,12 +337,16 @@ class FrogSlider:
         return guess, (sol[0], sol[1], 0.0)
 
     def _error(self, full, half, ltol) -> float:
-        """Scaled step-doubling error on the outputs (z, u, p, theta(1), theta(0))."""
-        m = self.modes
+        """Scaled step-doubling error on u, p and the outputs wanted (z, theta(1), theta(0))."""
+        m, want = self.modes, self.options.outputs
         da = half[0] - full[0]
-        vals = np.array([half[1], half[2][-1], m.w_p @ half[0], m.w_face @ half[0],
-                         m.w_center @ half[0]])
-        diffs = np.array([half[1] - full[1], half[2][-1] - full[2][-1], m.w_p @ da,
-                          m.w_face @ da, m.w_center @ da])
+        pairs = [(half[2][-1], half[2][-1] - full[2][-1]), (m.w_p @ half[0], m.w_p @ da)]
+        if "z" in want:
+            pairs.append((half[1], half[1] - full[1]))
+        if "theta" in want:
+            pairs.append((m.w_face @ half[0], m.w_face @ da))
+        if "theta_center" in want:
+            pairs.append((m.w_center @ half[0], m.w_center @ da))
+        vals, diffs = np.array(pairs).T
         est = np.abs(diffs) / (2.0 ** self._col.order - 1.0)
         return float(np.max(est / (ltol * (1.0 + np.abs(vals)))))

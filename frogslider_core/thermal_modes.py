@@ -48,15 +48,23 @@ def eigenvalues(Bi: float, n_modes: int) -> np.ndarray:
     return mu
 
 
-def modes_for_tolerance(tol: float) -> int:
-    """Number of modes whose quasi-static tail error on theta(1) is below ``tol``.
+def modes_for_tolerance(tol: float, outputs=("theta",)) -> int:
+    """Number of modes whose quasi-static tail error is below ``tol`` for the outputs wanted.
 
-    The lag of a tail mode behind its quasi-static value is ~ 2 g'/mu_m^4, so the tail error is about
-    2 g' / (3 pi^4 M^3). With |g'| up to ~1e3 in the paper's stick-slip scenes this gives
-    M ~ (7/tol)^(1/3); a floor of 96 keeps the transient that follows a jump of h_T (it decays like
-    exp(-(M pi)^2 s)) below 1e-9 one communication step of 1e-4 later.
+    A tail mode lags its quasi-static value by ~ c_m g'/mu_m^4, and the outputs weigh the modes
+    differently: theta(1) by cos(mu_m) (total weight ~ 2/mu^2, tail error ~ 2 g'/(3 pi^4 M^3)),
+    theta(0) by 1 (alternating, ~ 2Bi/mu^3: ~ M^-4), p by sin(mu_m)/mu_m (~ 2Bi/mu^4: ~ M^-5);
+    zdot, z and friction see the modes only through p. The constants are fitted to the paper's
+    stick-slip scene (|g'| up to ~1e3). For theta(1) a floor of 96 keeps the transient that follows
+    a jump of h_T (it decays like exp(-(M pi)^2 s)) below 1e-9 one communication step of 1e-4 later.
     """
-    return int(min(20000, max(96, math.ceil((7.0 / tol) ** (1.0 / 3.0)))))
+    need = []
+    if "theta" in outputs:
+        need.append(max(96, math.ceil((7.0 / tol) ** (1.0 / 3.0))))
+    if "theta_center" in outputs:
+        need.append(max(16, math.ceil(48.0 * (5e-8 / tol) ** 0.25)))
+    need.append(max(12, math.ceil(24.0 * (1.2e-8 / tol) ** 0.2)))  # p, and all that depends on it
+    return int(min(20000, max(need)))
 
 
 @dataclass(frozen=True)
