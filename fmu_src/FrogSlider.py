@@ -7,7 +7,9 @@ exception would make pythonfmu 0.7 return fmi2Fatal and break the interpreter st
 shim (native/fmi2_status_shim.c, built by build_fmu.py) turns the logged error into the call's
 fmi2Error. The core leaves its state untouched on error, so fmi2SetFMUstate can resume.
 """
+import json
 import math
+from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.default_experiment import DefaultExperiment
@@ -44,23 +46,38 @@ OUTPUT_DESCRIPTIONS = {
     "friction": "friction force in units of (12): F(zdot)p sliding, m0*h_F stuck",
     "stuck": "true while the plate sticks",
 }
-SCENE_OUTPUTS = OUTPUTS  # build_fmu.py --scene narrows this (lean scene FMU)
+
+
+def load_scene(resources):
+    """A lean scene FMU (build_fmu.py --scene) carries resources/scene.json: its parameters are
+    fixed (not exposed) and only its outputs exist, so the core computes only those. Read per
+    instance from the resources folder: pythonfmu shares one module among FMUs of this name."""
+    path = Path(resources or ".") / "scene.json"
+    return json.loads(path.read_text()) if path.is_file() else None
 
 
 class FrogSlider(Fmi2Slave):
     author = "FrogSlider developers"
-    description = ("Frictional thermoelastic contact with self-excited stick-slip (the "
+    DESCRIPTION = ("Frictional thermoelastic contact with self-excited stick-slip (the "
                    "frog-slider); time is tau = t/t*")
     version = __version__
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.05)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        scene = load_scene(self.resources)
+        self._outputs_wanted = tuple(scene["outputs"]) if scene else OUTPUTS
+        self._exposed = [(n, d) for n, d in PARAMETERS if not scene or n not in scene["parameters"]]
+        defaults = Parameters(**scene["parameters"]) if scene else _DEFAULTS
+        self.default_experiment = DefaultExperiment(
+            start_time=0.0, stop_time=float(scene["t_end"]) if scene else 20.0,
+            step_size=float(scene["dt"]) if scene else 0.05)
+        self.description = self.DESCRIPTION + (f" - lean scene {scene['name']!r}" if scene else "")
         self.h_F = 1.0
         self.h_T = 1.0
+        self._fixed = defaults.to_dict()  # the scene's parameters (the defaults in the full FMU)
         for name, _ in PARAMETERS:
-            setattr(self, "_" + name, getattr(_DEFAULTS, name))
-        self._tol = None
+            setattr(self, "_" + name, getattr(defaults, name))
+        self._tol = scene.get("tol") if scene else None
         self._t0 = 0.0
         self._core = None     # built at exit_initialization_mode, parameters frozen from then
         self._cache = None    # (core time, h_F, outputs)
@@ -69,13 +86,13 @@ class FrogSlider(Fmi2Slave):
                                         variability=Fmi2Variability.continuous,
                                         description=desc, getter=self._input_getter(name),
                                         setter=self._input_setter(name)))
-        for name, desc in PARAMETERS:
+        for name, desc in self._exposed:
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed,
                                         initial=Fmi2Initial.exact, description=desc,
                                         getter=self._param_getter(name),
                                         setter=self._param_setter(name)))
-        for name in SCENE_OUTPUTS:
+        for name in self._outputs_wanted:
             var = Boolean if name == "stuck" else Real
             self.register_variable(var(name, causality=Fmi2Causality.output,
                                        variability=(Fmi2Variability.discrete if name == "stuck"
@@ -122,11 +139,15 @@ class FrogSlider(Fmi2Slave):
         self.log(msg, Fmi2Status.error)
 
     def _params(self) -> Parameters:
-        return Parameters(**{name: getattr(self, "_" + name) for name, _ in PARAMETERS})
+        values = dict(self._fixed)
+        values.update({name: getattr(self, "_" + name) for name, _ in self._exposed})
+        return Parameters(**values)
 
     def _make_core(self) -> Core:
-        opts = SolverOptions(tol=self._tol) if self._tol else SolverOptions()
-        return Core(self._params(), options=opts)
+        opts = {"outputs": self._outputs_wanted}
+        if self._tol:
+            opts["tol"] = self._tol
+        return Core(self._params(), options=SolverOptions(**opts))
 
     def _outputs(self):
         core = self._core
@@ -137,7 +158,7 @@ class FrogSlider(Fmi2Slave):
                 return self._fail(str(e))
         key = (core.time, self.h_F, id(core))
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, core.outputs(h_F=self.h_F, which=SCENE_OUTPUTS))
+            self._cache = (key, core.outputs(h_F=self.h_F, which=self._outputs_wanted))
         return self._cache[1]
 
     # ------------------------------------------------------------- FMI calls
@@ -182,6 +203,9 @@ class FrogSlider(Fmi2Slave):
     def _set_fmu_state(self, state):
         try:
             params = Parameters.from_dict(state["params"])
+            exposed = dict(self._exposed)
+            if any(getattr(params, n) != v for n, v in self._fixed.items() if n not in exposed):
+                return self._fail("fmi2SetFMUstate: the state belongs to another scene")
             for name, _ in PARAMETERS:
                 setattr(self, "_" + name, getattr(params, name))
             self._tol, self._t0 = state["tol"], float(state["t0"])

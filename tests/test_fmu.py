@@ -261,3 +261,39 @@ def test_direct_feedthrough_of_h_F(fmu_path, unzipdir):
     a.set(h_F=100.0)  # beyond the static limit: right-continuous, slipping
     assert a.s.getBoolean([a.vr["stuck"]]) == [False]
     a.free()
+
+
+def test_lean_scene_fmu(tmp_path):
+    """build_fmu.py --scene: parameters fixed, only the scene's outputs, same numbers."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    scene = tmp_path / "lean.toml"
+    scene.write_text('name = "lean"\nt_end = 5.0\ndt = 0.05\noutputs = ["zdot", "p"]\n'
+                     '[parameters]\neps1 = 700.0\n')
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(tmp_path),
+                    "--scene", str(scene)], check=True, capture_output=True)
+    fmu = str(tmp_path / "FrogSlider.fmu")
+    assert validate_fmu(fmu) == []
+    md = read_model_description(fmu)
+    assert [v.name for v in md.modelVariables] == ["h_F", "h_T", "zdot", "p"]
+    assert "lean scene 'lean'" in md.description
+    assert float(md.defaultExperiment.stopTime) == 5.0
+    r = simulate_fmu(fmu, stop_time=5.0, output_interval=0.05)
+    core = FrogSlider(eps1=700.0)
+    zdot, p = [0.0], [0.0]
+    for _ in range(100):
+        core.advance(0.05, 1.0, 1.0)
+        zdot.append(core.outputs()["zdot"])
+        p.append(core.outputs()["p"])
+    assert np.max(np.abs(r["zdot"] - zdot)) <= 1e-6 * np.max(zdot)
+    assert np.max(np.abs(r["p"] - p)) <= 1e-6 * np.max(p)
+
+
+def test_documentation_folder(fmu_path):
+    with zipfile.ZipFile(fmu_path) as z:
+        page = z.read("documentation/index.html").decode()
+        assert z.read("resources/requirements.txt").decode().startswith("numpy")
+    for name in OUTPUTS + ("h_F", "h_T", "Bi", "eps1"):
+        assert f"<td>{name}</td>" in page
