@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.polynomial import legendre as leg
@@ -57,6 +58,12 @@ class ExpRadau:
         self.c, self.A, self.L = radau_iia(K)
         self.order = 2 * K - 1
         self._fact = np.array([math.factorial(k) for k in range(K)], dtype=float)
+        self.eye = np.eye(K)
+        # the Lagrange matrix of the dense output (through 0, c_1..c_K) on a sample of the step
+        x = np.concatenate([[0.0], self.c])
+        self.samples = np.linspace(0.0, 1.0, 33)[1:]
+        self.dense = np.array([[np.prod([(s - xj) / (xi - xj) for j, xj in enumerate(x) if j != i])
+                                for i, xi in enumerate(x)] for s in self.samples])
         self._cache: OrderedDict = OrderedDict()
         self._cache_size = cache_size
         self.n_solves = 0
@@ -100,68 +107,73 @@ class CollocationFailure(ArithmeticError):
     pass
 
 
+class StepResult(NamedTuple):
+    a_end: np.ndarray   # modal amplitudes at the step end
+    z_end: float
+    U: np.ndarray       # u at the nodes (U[-1] is the end value)
+    G: np.ndarray       # boundary flux g at the nodes
+    P: np.ndarray       # pressure at the nodes
+    F: np.ndarray       # u' at the nodes
+
+
 def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: float,
-               guess=None):
-    """Newton on (u_j, g_j), j = 1..K. Returns (a_end, z_end, U, G, P) or raises CollocationFailure."""
+               start=None) -> StepResult:
+    """Newton on (u_j, g_j), j = 1..K; ``start`` = (p0, g0, u0') at the step start, for the
+    initial guess. Raises CollocationFailure when Newton fails (the caller shortens the step)."""
     K = col.K
     co = col.coefficients(h)
     P0 = co.WpE @ a0
-    law = prob.law
     hA = h * col.A
-    if guess is None:
-        f0 = float(law.smooth(u0))
+    if start is None:
+        f0 = float(prob.law.smooth(u0))
         p0 = max(0.0, P0[0])
-        U = u0 + col.c * h * prob.eps1 * (prob.drive - f0 * p0)
-        G = np.full(K, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0)
-    else:
-        U, G = guess
-    eye = np.eye(K)
-    with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught just below
-        return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, eye)
+        start = (p0, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0,
+                 prob.eps1 * (prob.drive - f0 * p0))
+    U = u0 + col.c * h * start[2]
+    G = np.full(K, start[1])
+    with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught inside
+        return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G)
 
 
-def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, eye):
+def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
     K = col.K
-    law = prob.law
-    for it in range(30):
+    law, eps1, gamma = prob.law, prob.eps1, prob.gamma
+    J = np.empty((2 * K, 2 * K))
+    eye = col.eye
+    for _ in range(30):
         p_raw = P0 + co.B @ G
-        open_ = p_raw <= 0.0
-        p = np.where(open_, 0.0, p_raw)
-        Bm = np.where(open_[:, None], 0.0, co.B)
+        if p_raw.min() > 0.0:
+            p, Bm = p_raw, co.B
+        else:  # contact open at some node: p = 0 there, and it does not depend on g
+            open_ = p_raw <= 0.0
+            p = np.where(open_, 0.0, p_raw)
+            Bm = np.where(open_[:, None], 0.0, co.B)
         f = law.smooth(U)
         fp = law.derivative(U)
-        R1 = U - u0 - hA @ (prob.eps1 * (prob.drive - f * p))
-        R2 = G - prob.Bi * prob.h_T - prob.gamma * f * U * p
-        if not (np.all(np.isfinite(R1)) and np.all(np.isfinite(R2))):
+        F = eps1 * (prob.drive - f * p)
+        fU = f * U
+        R = np.concatenate([U - u0 - hA @ F, G - prob.Bi * prob.h_T - gamma * fU * p])
+        if not np.isfinite(R).all():
             raise CollocationFailure("Newton iterate left the domain")
-        J = np.empty((2 * K, 2 * K))
-        J[:K, :K] = eye + hA * (prob.eps1 * fp * p)[None, :]
-        J[:K, K:] = prob.eps1 * (hA * f[None, :]) @ Bm
-        J[K:, :K] = np.diag(-prob.gamma * (fp * U + f) * p)
-        J[K:, K:] = eye - prob.gamma * (f * U)[:, None] * Bm
+        J[:K, :K] = eye + hA * (eps1 * fp * p)
+        J[:K, K:] = eps1 * (hA * f) @ Bm
+        J[K:, :K] = np.diag(-gamma * (fp * U + f) * p)
+        J[K:, K:] = eye - gamma * fU[:, None] * Bm
         try:
-            dX = np.linalg.solve(J, np.concatenate([R1, R2]))
+            dX = np.linalg.solve(J, R)
         except np.linalg.LinAlgError:
             raise CollocationFailure("singular Newton matrix") from None
         U = U - dX[:K]
         G = G - dX[K:]
-        if not (np.all(np.isfinite(U)) and np.all(np.isfinite(G))):
+        if not (np.isfinite(U).all() and np.isfinite(G).all()):
             raise CollocationFailure("Newton diverged")
-        if np.all(np.abs(dX[:K]) <= 1e-13 * (1.0 + np.abs(U))) and \
-                np.all(np.abs(dX[K:]) <= 1e-13 * (1.0 + np.abs(G))):
+        if np.max(np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))) <= 1e-13:
             break
     else:
         raise CollocationFailure("Newton did not converge")
     col.n_solves += 1
-    p_raw = P0 + co.B @ G
-    P = np.maximum(p_raw, 0.0)
+    P = np.maximum(P0 + co.B @ G, 0.0)
+    F = eps1 * (prob.drive - law.smooth(U) * P)
     a_end = co.E_end * a0 + co.CW_end @ G
     z_end = z0 + prob.direction * float(hA[-1] @ U)
-    return a_end, z_end, U, G, P
-
-
-def dense_u(col: ExpRadau, u0: float, U: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Collocation polynomial of u at fractions x of the step (through u0 and the nodes)."""
-    nodes = np.concatenate([[0.0], col.c])
-    vals = np.concatenate([[u0], U])
-    return np.polyval(np.polyfit(nodes, vals, len(nodes) - 1), x)
+    return StepResult(a_end, z_end, U, G, P, F)

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .friction import FrictionLaw
-from .collocation import CollocationFailure, ExpRadau, SlipProblem, dense_u, solve_step
+from .collocation import CollocationFailure, ExpRadau, SlipProblem, solve_step
 from .parameters import OUTPUTS, Parameters, SolverOptions
 from .stickslip import first_true, holds_stick, slip_direction
 from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
@@ -247,44 +247,53 @@ class FrogSlider:
     def _advance_slip(self, s, remaining, h_F, h_T, xtol):
         """Slip: adaptive exponential collocation until the end of the step or the stop u = 0.
 
-        Step doubling controls the error of (z, u, p, theta(1), theta(0)); the accepted value is
-        the two-half-step one. Returns (event, number of attempted steps).
+        Returns (event, number of attempted steps).
         """
         P, opts, col = self.params, self.options, self._col
         d = s["direction"]
         prob = SlipProblem(P.eps1, P.gamma, P.Bi, d * P.m0 * h_F, h_T, d, self.law)
         a0, z0, u0 = s["a"], s["z"], s["u"]
+        f0 = float(self.law.smooth(u0))
+        p0 = self._pressure(a0, P.gamma * f0 * u0, h_T)
+        start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * self._ltol_factor
         h = min(s["h_next"], remaining)
+        expo = 1.0 / (col.order + 1)
         n = 0
         while True:
             n += 1
             if n > 200:
                 raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
-            try:
-                full = solve_step(col, prob, a0, z0, u0, h)
-                mid = solve_step(col, prob, a0, z0, u0, 0.5 * h)
-                half = solve_step(col, prob, mid[0], mid[1], float(mid[2][-1]), 0.5 * h)
-                err = self._error(full, half, ltol)
+            try:  # step doubling: one step of h against two of h/2 (the accepted value)
+                full = solve_step(col, prob, a0, z0, u0, h, start)
+                mid = solve_step(col, prob, a0, z0, u0, 0.5 * h, start)
+                sol = solve_step(col, prob, mid.a_end, mid.z_end, float(mid.U[-1]), 0.5 * h,
+                                 (float(mid.P[-1]), float(mid.G[-1]), float(mid.F[-1])))
+                err = self._error(full, sol, ltol)
             except CollocationFailure:
                 err = math.inf
             if err <= 1.0:
                 break
-            h *= max(0.1, 0.9 * err ** (-1.0 / (col.order + 1))) if math.isfinite(err) else 0.25
+            h *= max(0.1, 0.9 * err ** -expo) if math.isfinite(err) else 0.25
             if h < 1e-14 * max(1.0, s["t"]):
                 raise SolverError(f"step size underflow at tau = {s['t']!r}")
-        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** (-1.0 / (col.order + 1))))
+        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
         if h < remaining:
             s["h_next"] = min(h * fac, self._h_max)
         else:  # a step truncated at the communication point does not shrink the next one
             s["h_next"] = max(s["h_next"], min(h * fac, self._h_max))
-        a1, z1, u1 = half[0], half[1], float(half[2][-1])
-        # the stop u = 0: at the end, or inside (either half's collocation polynomial dips below)
-        x = np.linspace(0.0, 1.0, 17)[1:]
-        event = u1 < 0.0 or np.any(dense_u(col, u0, mid[2], x) < 0.0) or \
-            np.any(dense_u(col, float(mid[2][-1]), half[2], x) < 0.0)
+        a1, z1, u1 = sol.a_end, sol.z_end, float(sol.U[-1])
+        event, h_neg = u1 < 0.0, h
+        if not event:
+            # the stop inside the step: a dip of the collocation polynomial, confirmed by a solve
+            # there (a grazing minimum just above 0 must not become a spurious event)
+            dense = col.dense @ np.concatenate([[u0], full.U])
+            k = int(np.argmin(dense))
+            if dense[k] < 0.0:
+                h_neg = h * col.samples[k]
+                event = float(solve_step(col, prob, a0, z0, u0, h_neg, start).U[-1]) < 0.0
         if event:
-            h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h, xtol)
+            h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, xtol)
         s["a"], s["z"], s["u"] = a1, z1, u1
         s["t"] += h
         p = self._pressure(a1, P.gamma * float(self.law.smooth(u1)) * u1, h_T)
@@ -300,53 +309,49 @@ class FrogSlider:
                 s["direction"] = slip_direction(h_F, -s["direction"])
         return event, n
 
-    def _locate_stop(self, prob, a0, z0, u0, h, xtol):
-        """First h* in (0, h] with u(h*) = 0: Newton on the step length (u' known at the end),
-        safeguarded by bisection on the bracket; returns (h*, end state)."""
+    def _locate_stop(self, prob, a0, z0, u0, hi, start, sol, xtol):
+        """First h* in (0, hi] with u(h*) = 0, where a solve gave u(hi) < 0 (u(0) >= 0): Newton on
+        the step length (u' is known at the end), safeguarded by bisection; returns the point
+        just past the stop and the end state there."""
         col = self._col
-        lo, hi = 0.0, h
-        x = np.linspace(0.0, 1.0, 65)[1:]
-        sol = solve_step(col, prob, a0, z0, u0, h)
-        # bracket from the dense output of the full step: first sample below zero
-        dense = dense_u(col, u0, sol[2], x)
+        lo = 0.0
+        dense = col.dense @ np.concatenate([[u0], sol.U])  # first guess from the dense output
         below = np.flatnonzero(dense < 0.0)
-        if below.size:
-            hi = h * x[below[0]]
-            lo = h * x[below[0] - 1] if below[0] > 0 else 0.0
-        guess = 0.5 * (lo + hi)
+        guess = hi * col.samples[below[0]] if below.size else 0.5 * hi
+        if not lo < guess < hi:
+            guess = 0.5 * (lo + hi)
         for _ in range(200):
-            sol = solve_step(col, prob, a0, z0, u0, guess)
-            u = float(sol[2][-1])
+            sol = solve_step(col, prob, a0, z0, u0, guess, start)
+            u = float(sol.U[-1])
             if u < 0.0:
                 hi = guess
             else:
                 lo = guess
             if hi - lo <= xtol or u == 0.0:
                 break
-            du = prob.eps1 * (prob.drive - float(prob.law.smooth(u)) * float(sol[4][-1]))
+            du = float(sol.F[-1])
             nxt = guess - u / du if du != 0.0 else 0.5 * (lo + hi)
             if not lo < nxt < hi:
                 nxt = 0.5 * (lo + hi)
             if abs(nxt - guess) <= xtol:
-                # converged: step to the side just past the stop
-                nxt = hi if u > 0.0 else guess
-                sol = solve_step(col, prob, a0, z0, u0, nxt)
+                nxt = min(hi, guess + xtol) if u > 0.0 else guess  # settle just past the stop
+                sol = solve_step(col, prob, a0, z0, u0, nxt, start)
                 guess = nxt
                 break
             guess = nxt
-        return guess, (sol[0], sol[1], 0.0)
+        return guess, (sol.a_end, sol.z_end, 0.0)
 
     def _error(self, full, half, ltol) -> float:
         """Scaled step-doubling error on u, p and the outputs wanted (z, theta(1), theta(0))."""
         m, want = self.modes, self.options.outputs
-        da = half[0] - full[0]
-        pairs = [(half[2][-1], half[2][-1] - full[2][-1]), (m.w_p @ half[0], m.w_p @ da)]
+        da = half.a_end - full.a_end
+        pairs = [(half.U[-1], half.U[-1] - full.U[-1]), (half.P[-1], half.P[-1] - full.P[-1])]
         if "z" in want:
-            pairs.append((half[1], half[1] - full[1]))
+            pairs.append((half.z_end, half.z_end - full.z_end))
         if "theta" in want:
-            pairs.append((m.w_face @ half[0], m.w_face @ da))
+            pairs.append((m.w_face @ half.a_end, m.w_face @ da))
         if "theta_center" in want:
-            pairs.append((m.w_center @ half[0], m.w_center @ da))
+            pairs.append((m.w_center @ half.a_end, m.w_center @ da))
         vals, diffs = np.array(pairs).T
         est = np.abs(diffs) / (2.0 ** self._col.order - 1.0)
         return float(np.max(est / (ltol * (1.0 + np.abs(vals)))))
