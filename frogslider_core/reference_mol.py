@@ -19,8 +19,9 @@ integrated with ``scipy.integrate.solve_ivp`` phase by phase (sliding in a fixed
 or stuck), with an analytic Jacobian and terminal events at the stick-slip transitions.
 """
 import numpy as np
-from scipy import sparse
+from scipy import integrate, sparse
 from scipy.integrate import solve_ivp
+from scipy.sparse.linalg import splu
 
 DEFAULTS = dict(Bi=5.0, gamma=1.87, eps1=800.0, m0=0.14,
                 f_c=0.045384, f_s=0.046685, v_s=20.0, f_v=0.0, z0=0.0)
@@ -146,8 +147,7 @@ class _Model:
         self.sp, self.F = sp, Ffun
         self.Bi, self.gam, self.eps1, self.m0 = prm["Bi"], prm["gamma"], prm["eps1"], prm["m0"]
         self.Fst = Ffun(0.0)[0]
-        n = sp.n
-        if sp.sparse:                                  # sparsity: A, last cell row, zdot row/col
+        if sp.sparse:                                  # stuck-phase Jacobian: A and zero rows
             self.A0 = sparse.bmat([[sp.A, None], [None, sparse.csr_matrix((2, 2))]], format="csr")
 
     def pressure(self, y, s, hT):
@@ -219,6 +219,26 @@ def _value(steps, t, left=False):
     return val
 
 
+def _solver(method, is_sparse):
+    """solve_ivp method. The finite-volume Jacobian is tridiagonal plus two dense rows
+    (dg/du and dzdot'/du, through p); scipy's default COLAMD ordering fills it almost
+    completely, so Radau/BDF factorise in the natural order (O(n) fill). LSODA takes a
+    dense Jacobian."""
+    if not is_sparse or method == "LSODA":
+        return method
+    base = getattr(integrate, method)
+
+    class _NaturalOrderLU(base):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+
+            def lu(A):
+                self.nlu += 1
+                return splu(sparse.csc_matrix(A), permc_spec="NATURAL")
+            self.lu = lu
+    return _NaturalOrderLU
+
+
 # ----------------------------------------------------------------------------- driver
 def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="chebyshev",
                  N=24, n_cells=400, rtol=1e-10, atol=1e-12, grading=0.0, friction=None):
@@ -233,7 +253,8 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
 
     Returns dict of arrays at t_eval: time, z, zdot, p, theta (= theta(1)), theta_center
     (= theta(0)), stuck, friction (F(zdot) p sliding, m0 h_F stuck; right-continuous at
-    transitions) and the integers nfev, n_events (stick/slip/reversal transitions).
+    transitions), the integers nfev, n_events (stick/slip/reversal transitions) and
+    events, the list of (tau, 'stick' | 'slip' | 'reverse') transitions.
     theta, theta_center and p at an h_T jump instant use the left limit of h_T (theta is
     continuous in time, SPEC §3; the schemes' boundary values carry a direct feedthrough of g).
     """
@@ -244,6 +265,8 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
           else _FiniteVolume(n_cells, prm["Bi"], grading))
     Ffun = friction or _stribeck(prm["f_c"], prm["f_s"], prm["v_s"], prm["f_v"])
     mdl = _Model(sp, prm, Ffun)
+    solver = _solver(method, sp.sparse)
+    dense_jac = sp.sparse and method == "LSODA"
     n, m0, Fst = sp.n, prm["m0"], mdl.Fst
     sF, sT = _as_steps(h_F), _as_steps(h_T)
     brk = sorted({t for t, _ in sF + sT if 0.0 < t < T} | {T})
@@ -260,7 +283,7 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
                 y = y.copy()
                 y[n + 1] = 0.0
             hTb = _value(sT, t, left=True)              # continuous boundary output
-            p, phi, *_ , Fm, _ = mdl.pressure(y, s, hTb)
+            p, phi, *_, Fm, _ = mdl.pressure(y, s, hTb)
             g = prm["Bi"] * hTb + prm["gamma"] * phi * p
             out["z"][i], out["zdot"][i], out["p"][i] = y[n], y[n + 1], p
             out["theta"][i] = sp.cf @ y[:n] + sp.df * g
@@ -275,7 +298,7 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
 
     y = np.zeros(n + 2)
     y[n] = prm["z0"]
-    t, nfev, nev = 0.0, 0, 0
+    t, nfev, events = 0.0, 0, []
     s = start_mode(y, _value(sF, 0.0), _value(sT, 0.0))
     for tb in brk:
         hF, hT = _value(sF, t), _value(sT, t)
@@ -289,8 +312,12 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
                 ev = lambda tt, yy, ta=t_arm, hF=hF, hT=hT: (
                     Fst * mdl.pressure(yy, 0, hT)[0] - abs(m0 * hF) if tt > ta else 1.0)
             ev.terminal, ev.direction = True, -1
-            sol = solve_ivp(mdl.rhs(s, hF, hT), (t, tb), y, method=method, rtol=rtol,
-                            atol=atol, jac=mdl.jac(s, hF, hT), events=ev, dense_output=True)
+            jac = mdl.jac(s, hF, hT)
+            if dense_jac:
+                jac = lambda tt, yy, J=jac: J(tt, yy).toarray()
+            sol = solve_ivp(mdl.rhs(s, hF, hT), (t, tb), y, method=solver, rtol=rtol,
+                            atol=atol, jac=jac, dense_output=True,
+                            events=ev if (s or hF) else None)   # h_F = 0: no break-away
             if sol.status < 0:
                 raise RuntimeError(sol.message)
             nfev += sol.nfev
@@ -300,14 +327,15 @@ def simulate_mol(params, t_eval, h_F=1.0, h_T=1.0, method="Radau", scheme="cheby
                    sol.sol, s, hF, hT)
             y = sol.y[:, -1].copy()
             if sol.status == 1:                       # zdot = 0 (sliding) or break-away (stuck)
-                nev += 1
                 y = sol.y_events[0][0].copy()
                 t1 = sol.t_events[0][0]
                 y[n + 1] = 0.0
-                s = start_mode(y, hF, hT) if s else int(np.sign(hF))
+                s_new = start_mode(y, hF, hT) if s else int(np.sign(hF))
+                events.append((t1, "slip" if not s else "stick" if not s_new else "reverse"))
+                s = s_new
             t = t1
     if T == 0.0:
         record(t_eval == 0.0, y, s, _value(sF, 0.0), _value(sT, 0.0))
     out["time"] = t_eval
-    out["nfev"], out["n_events"] = nfev, nev
+    out["nfev"], out["n_events"], out["events"] = nfev, len(events), events
     return out
