@@ -19,6 +19,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.polynomial import legendre as leg
 
+from . import kernel
+from .friction import Stribeck
 from .thermal_modes import ThermalModes, phi_functions
 
 
@@ -52,8 +54,10 @@ class StepCoefficients:
 class ExpRadau:
     """One collocation step of length h from (a0, z0, u0) with held inputs."""
 
-    def __init__(self, modes: ThermalModes, K: int = 4, cache_size: int = 24):
+    def __init__(self, modes: ThermalModes, K: int = 4, cache_size: int = 24,
+                 use_kernel: bool = True):
         self.modes = modes
+        self.use_kernel = use_kernel  # the compiled Newton where numba is there (kernel.py)
         self.K = K
         self.c, self.A, self.L = radau_iia(K)
         self.order = 2 * K - 1
@@ -131,6 +135,15 @@ def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: fl
                  prob.eps1 * (prob.drive - f0 * p0))
     U = u0 + col.c * h * start[2]
     G = np.full(K, start[1])
+    law = prob.law
+    compiled = kernel.newton_stribeck() if col.use_kernel and isinstance(law, Stribeck) else None
+    if compiled is not None:
+        status = compiled(P0, co.B, hA, u0, prob.eps1, prob.gamma, prob.Bi,
+                                        prob.h_T, prob.drive, law.f_c, law.f_s, law.v_s, law.f_v,
+                                        U, G, 30, 1e-13)
+        if status:
+            raise CollocationFailure(f"compiled Newton failed (status {status})")
+        return _finish(col, prob, co, P0, a0, z0, hA, U, G)
     with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught inside
         return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G)
 
@@ -171,9 +184,13 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
             break
     else:
         raise CollocationFailure("Newton did not converge")
+    return _finish(col, prob, co, P0, a0, z0, hA, U, G)
+
+
+def _finish(col, prob, co, P0, a0, z0, hA, U, G) -> StepResult:
     col.n_solves += 1
     P = np.maximum(P0 + co.B @ G, 0.0)
-    F = eps1 * (prob.drive - law.smooth(U) * P)
+    F = prob.eps1 * (prob.drive - prob.law.smooth(U) * P)
     a_end = co.E_end * a0 + co.CW_end @ G
     z_end = z0 + prob.direction * float(hA[-1] @ U)
     return StepResult(a_end, z_end, U, G, P, F)
