@@ -111,27 +111,28 @@ class ThermalModes:
 def phi_functions(z: np.ndarray, order: int = 3) -> list[np.ndarray]:
     """phi_1..phi_order of z (z <= 0), phi_k(z) = sum_j z^j/(j+k)!, stable near z = 0.
 
-    phi_0 = exp(z), phi_{k+1}(z) = (phi_k(z) - 1/k!) / z; the recurrence cancels badly for small |z|,
-    where a 20-term Taylor series is used instead.
+    phi_1 = expm1(z)/z; phi_{k+1}(z) = (phi_k(z) - 1/k!)/z cancels badly for small |z|, where a
+    20-term Taylor series is used instead (only on those entries).
     """
     z = np.asarray(z, dtype=float)
-    small = np.abs(z) < 0.5
-    zs = np.where(small, 1.0, z)  # avoid division by zero in the unused branch
-    out = []
-    prev = np.exp(z)
-    fact = 1.0
-    for k in range(1, order + 1):
-        direct = (prev - 1.0 / fact) / zs
-        fact_k = math.factorial(k)
-        series = np.zeros_like(z)
-        term = np.full_like(z, 1.0 / fact_k)
-        for j in range(20):
-            series = series + term
-            term = term * z / (j + k + 1)
-        val = np.where(small, series, direct)
-        out.append(val)
-        prev = val
-        fact = fact_k
+    zero = z == 0.0
+    zs = np.where(zero, 1.0, z)
+    phi = np.where(zero, 1.0, np.expm1(z) / zs)
+    out = [phi]
+    if order == 1:
+        return out
+    small = np.abs(z) < 1.0
+    zsm = z[small]
+    for k in range(2, order + 1):
+        phi = (phi - 1.0 / math.factorial(k - 1)) / zs
+        if zsm.size:
+            series = np.zeros_like(zsm)
+            term = np.full_like(zsm, 1.0 / math.factorial(k))
+            for j in range(20):
+                series += term
+                term = term * zsm / (j + k + 1)
+            phi[small] = series
+        out.append(phi)
     return out
 
 
