@@ -61,7 +61,11 @@ def _find_roots(fun, r: np.ndarray, grid: np.ndarray, scale: float) -> list[tupl
     def refine(lo: float, hi: float) -> float:
         return brentq(fun, lo, hi, xtol=1e-16 * lo, rtol=1e-15)
 
-    for i in np.flatnonzero(r == 0.0):
+    zero = r == 0.0
+    # an exact zero is a root only where isolated: a run of zeros is a plateau below floating
+    # resolution (e.g. F(v) -> m0 from above as v -> inf), not a set of stationary states
+    isolated = zero & ~np.concatenate([[False], zero[:-1]]) & ~np.concatenate([zero[1:], [False]])
+    for i in np.flatnonzero(isolated):
         found.append((float(grid[i]), False))
     for i in np.flatnonzero(r[:-1] * r[1:] < 0):
         found.append((refine(grid[i], grid[i + 1]), False))

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from scipy.optimize import brentq, minimize_scalar
 
 from frogslider_core import analysis_cli
@@ -121,6 +121,7 @@ def test_runaway_flag_large_gamma():
 @given(m0=st.floats(0.01, 0.3), Bi=st.floats(0.5, 100.0), gamma=st.floats(0.0, 10.0),
        f_c=st.floats(0.01, 0.1), f_s=st.floats(0.0, 0.1), v_s=st.floats(0.5, 100.0),
        f_v=st.floats(0.0, 1e-3))
+@example(m0=0.0625, Bi=1.0, gamma=0.0, f_c=0.0625, f_s=0.0625, v_s=2.0, f_v=0.0)  # F -> m0: plateau
 def test_property_roots_satisfy_eq16(m0, Bi, gamma, f_c, f_s, v_s, f_v):
     law = Stribeck(f_c, f_s, v_s, f_v)
     v_max = 1e3
