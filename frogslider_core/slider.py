@@ -67,6 +67,7 @@ class FrogSlider:
             "h_F": 0.0,          # inputs of the last step: h_T(0-) = 0 (SPEC §3)
             "h_T": 0.0,
             "h_next": 1e-3,
+            "trusted_inputs": None,  # the held inputs under which h_next was last estimated
             "n_steps": 0,
             "n_events": 0,
         }
@@ -101,6 +102,9 @@ class FrogSlider:
             for k in ("t", "z", "u", "direction", "h_F", "h_T", "h_next"):
                 new[k] = check_finite(f"state.{k}", new[k])
             new["stuck"] = bool(new["stuck"])
+            ti = new["trusted_inputs"]
+            if ti is not None and (len(ti) != 2 or not all(math.isfinite(float(x)) for x in ti)):
+                raise ValueError("state.trusted_inputs malformed")
             new["n_steps"], new["n_events"] = int(new["n_steps"]), int(new["n_events"])
             new["a"] = a
         except (KeyError, TypeError) as e:
@@ -221,7 +225,7 @@ class FrogSlider:
             self._start_slip(s, h_F)
             return True
         # scan the closed form on a grid, then bisect the first crossing
-        K = int(min(512, max(16, math.ceil(remaining / 0.02))))
+        K = int(min(512, max(4, math.ceil(remaining / 0.005))))
         grid = remaining * np.arange(1, K + 1) / K
         A = self._stuck_modes(a0, grid, h_T)
         pk = np.maximum(0.0, A @ self.modes.w_p + self.modes.tail_p * P.Bi * h_T)
@@ -240,6 +244,7 @@ class FrogSlider:
         return True
 
     def _start_slip(self, s, h_F):
+        s["trusted_inputs"] = None  # a new phase: estimate again
         s["stuck"] = False
         s["direction"] = slip_direction(h_F, s["direction"])
         s["u"] = 0.0
@@ -259,8 +264,21 @@ class FrogSlider:
         ltol = opts.tol * self._ltol_factor
         h = min(s["h_next"], remaining)
         expo = 1.0 / (col.order + 1)
+        # A step cut short by the communication point at <= 1/8 of the step the controller last
+        # accepted under the same held inputs: its single-solve error is predicted below
+        # (2^order - 1) * 8^-(order+1) ~ 1e-5 of the tolerance, so it is taken without doubling
+        # (small communication steps then cost one solve). A new phase or new inputs re-estimate.
+        trusted = (h == remaining and 8.0 * h <= s["h_next"]
+                   and s["trusted_inputs"] == [h_F, h_T])
         n = 0
-        while True:
+        while trusted:
+            n += 1
+            try:
+                sol = full = solve_step(col, prob, a0, z0, u0, h, start)
+                break
+            except CollocationFailure:
+                trusted = False
+        while not trusted:
             n += 1
             if n > 200:
                 raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
@@ -277,11 +295,15 @@ class FrogSlider:
             h *= max(0.1, 0.9 * err ** -expo) if math.isfinite(err) else 0.25
             if h < 1e-14 * max(1.0, s["t"]):
                 raise SolverError(f"step size underflow at tau = {s['t']!r}")
-        fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
-        if h < remaining:
-            s["h_next"] = min(h * fac, self._h_max)
-        else:  # a step truncated at the communication point does not shrink the next one
-            s["h_next"] = max(s["h_next"], min(h * fac, self._h_max))
+        if not trusted:
+            fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
+            if h < remaining:
+                s["h_next"] = min(h * fac, self._h_max)
+            else:  # cut short by the communication point: it may not shrink the next step, and
+                # what its error allows lets h_next grow (4x per estimate) past small steps
+                allowed = math.inf if err == 0.0 else 0.9 * h * err ** -expo
+                s["h_next"] = max(s["h_next"], min(allowed, 4.0 * s["h_next"], self._h_max))
+            s["trusted_inputs"] = [h_F, h_T]
         a1, z1, u1 = sol.a_end, sol.z_end, float(sol.U[-1])
         event, h_neg = u1 < 0.0, h
         if not event:
@@ -303,6 +325,7 @@ class FrogSlider:
                               f"when nu = gamma F(v) v / Bi >= 1, SPEC §5)")
         if event:
             s["u"] = 0.0
+            s["trusted_inputs"] = None
             if holds_stick(P.m0 * h_F, self.F_static, p):
                 s["stuck"] = True
             else:
