@@ -29,6 +29,10 @@ class FrictionLaw:
         v = np.asarray(v, dtype=float)
         return np.sign(v) * self.smooth(np.abs(v))
 
+    def scalar(self, u: float) -> float:
+        """f(u) for one float (the stepping loop's hot path)."""
+        return float(self.smooth(u))
+
     def derivative(self, u):
         """df/du; central differences unless a law knows better."""
         u = np.asarray(u, dtype=float)
@@ -58,6 +62,9 @@ class Stribeck(FrictionLaw):
 
     def smooth(self, u):
         return self.f_c + self.f_s * np.exp(-np.asarray(u) / self.v_s) + self.f_v * np.asarray(u)
+
+    def scalar(self, u: float) -> float:
+        return self.f_c + self.f_s * math.exp(-u / self.v_s) + self.f_v * u
 
     def derivative(self, u):
         """df/du for u > 0 (used by the stability analysis, SPEC §6)."""

@@ -19,7 +19,7 @@ import numpy as np
 from .friction import FrictionLaw
 from .collocation import CollocationFailure, ExpRadau, SlipProblem, solve_step
 from .parameters import OUTPUTS, Parameters, SolverOptions
-from .stickslip import first_true, holds_stick, slip_direction
+from .stickslip import holds_stick, slip_direction
 from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
 from .validation import check_finite, check_nonnegative
 
@@ -144,7 +144,7 @@ class FrogSlider:
         s, P, m = self._s, self.params, self.modes
         h_F = s["h_F"] if h_F is None else check_finite("h_F", h_F)
         a, u, d = s["a"], s["u"], s["direction"]
-        f = float(self.law.smooth(u))
+        f = self.law.scalar(u)
         heat_gain = 0.0 if s["stuck"] else P.gamma * f * u
         p = self._pressure(a, heat_gain, s["h_T"])
         g = P.Bi * s["h_T"] + heat_gain * p
@@ -236,12 +236,35 @@ class FrogSlider:
             return False
         k = int(broke[0])
         lo = 0.0 if k == 0 else float(grid[k - 1])
-        one = lambda ds: self._stuck_modes(a0, np.array([ds]), h_T)[0]
-        ds = first_true(lambda x: not hold(one(x)), lo, float(grid[k]), xtol)
-        s["a"] = one(ds)
+        ds = self._locate_breakaway(a0, h_T, abs(m0_hF), lo, float(grid[k]), xtol)
+        s["a"] = self._stuck_modes(a0, np.array([ds]), h_T)[0]
         s["t"] += ds
         self._start_slip(s, h_F)
         return True
+
+    def _locate_breakaway(self, a0, h_T, drive, lo, hi, xtol) -> float:
+        """First ds in (lo, hi] with F_static p(ds) < |m0 h_F| (p from the closed form, falling
+        there): Newton on p(ds) = drive / F_static with p' = w_p . (c g - lam a), kept in the
+        bracket, and the bracket's right end returned: the slip starts just past the crossing."""
+        m, P = self.modes, self.params
+        target = drive / self.F_static if self.F_static > 0 else 0.0
+        tail = m.tail_p * P.Bi * h_T
+        guess = 0.5 * (lo + hi)
+        for _ in range(100):
+            a = self._stuck_modes(a0, np.array([guess]), h_T)[0]
+            p = max(0.0, float(m.w_p @ a) + tail)
+            if self.F_static * p < drive:
+                hi = guess
+            else:
+                lo = guess
+            if hi - lo <= xtol:
+                break
+            dp = float(m.w_p @ (m.c * (P.Bi * h_T) - m.lam * a))
+            nxt = guess - (p - target) / dp if dp != 0.0 else 0.5 * (lo + hi)
+            if abs(nxt - guess) <= xtol:  # converged from one side: close the bracket
+                nxt = guess + xtol if hi == guess or guess == lo else nxt
+            guess = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+        return hi
 
     def _start_slip(self, s, h_F):
         s["trusted_inputs"] = None  # a new phase: estimate again
@@ -258,7 +281,7 @@ class FrogSlider:
         d = s["direction"]
         prob = SlipProblem(P.eps1, P.gamma, P.Bi, d * P.m0 * h_F, h_T, d, self.law)
         a0, z0, u0 = s["a"], s["z"], s["u"]
-        f0 = float(self.law.smooth(u0))
+        f0 = self.law.scalar(u0)
         p0 = self._pressure(a0, P.gamma * f0 * u0, h_T)
         start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * self._ltol_factor
@@ -318,7 +341,7 @@ class FrogSlider:
             h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, xtol)
         s["a"], s["z"], s["u"] = a1, z1, u1
         s["t"] += h
-        p = self._pressure(a1, P.gamma * float(self.law.smooth(u1)) * u1, h_T)
+        p = self._pressure(a1, P.gamma * self.law.scalar(u1) * u1, h_T)
         if not p <= opts.p_max:
             raise SolverError(f"thermal runaway: p = {p:.6g} exceeds p_max = {opts.p_max:g} at tau "
                               f"= {s['t']:.6g} (gamma = {P.gamma!r}: no bounded stationary state "

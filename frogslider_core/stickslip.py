@@ -11,7 +11,6 @@ Zeno guard: each ``advance`` counts events and stops with a clear error past ``m
 from __future__ import annotations
 
 import math
-from typing import Callable
 
 
 def holds_stick(m0_hF: float, F_static: float, p: float) -> bool:
@@ -21,20 +20,3 @@ def holds_stick(m0_hF: float, F_static: float, p: float) -> bool:
 
 def slip_direction(h_F: float, fallback: float) -> float:
     return math.copysign(1.0, h_F) if h_F != 0.0 else fallback
-
-
-def first_true(pred: Callable[[float], bool], lo: float, hi: float, xtol: float) -> float:
-    """Smallest s in (lo, hi] with pred(s) true, given pred(lo) false and pred(hi) true.
-
-    Plain bisection that always returns the *right* end of the bracket: the point just past the
-    event, where the new phase's condition already holds (no re-triggering, no chattering).
-    """
-    while hi - lo > xtol:
-        mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi:
-            break
-        if pred(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
