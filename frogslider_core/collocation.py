@@ -111,6 +111,20 @@ class CollocationFailure(ArithmeticError):
     pass
 
 
+class HeatBeyondResolution(ArithmeticError):
+    """The friction heat gain gamma F(u) u is no longer small against the truncated modes'
+    rates: the quasi-static tail closure (B's diagonal) stops being valid. A runaway."""
+
+    def __init__(self, heat_gain: float):
+        super().__init__(heat_gain)
+        self.heat_gain = heat_gain
+
+
+def newton_converged(worst: float, previous: float, iteration: int) -> bool:
+    """Converged to 1e-13, or stagnating at round-off (ill-conditioned Jacobian, e.g. huge gamma)."""
+    return worst <= 1e-13 or (iteration >= 3 and worst <= 1e-10 and worst > 0.25 * previous)
+
+
 class StepResult(NamedTuple):
     a_end: np.ndarray   # modal amplitudes at the step end
     z_end: float
@@ -139,8 +153,7 @@ def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: fl
     compiled = kernel.newton_stribeck() if col.use_kernel and isinstance(law, Stribeck) else None
     if compiled is not None:
         status = compiled(P0, co.B, hA, u0, prob.eps1, prob.gamma, prob.Bi,
-                                        prob.h_T, prob.drive, law.f_c, law.f_s, law.v_s, law.f_v,
-                                        U, G, 30, 1e-13)
+                          prob.h_T, prob.drive, law.f_c, law.f_s, law.v_s, law.f_v, U, G, 30)
         if status:
             raise CollocationFailure(f"compiled Newton failed (status {status})")
         return _finish(col, prob, co, P0, a0, z0, hA, U, G)
@@ -153,7 +166,8 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
     law, eps1, gamma = prob.law, prob.eps1, prob.gamma
     J = np.empty((2 * K, 2 * K))
     eye = col.eye
-    for _ in range(30):
+    previous = np.inf
+    for it in range(30):
         p_raw = P0 + co.B @ G
         if p_raw.min() > 0.0:
             p, Bm = p_raw, co.B
@@ -180,8 +194,10 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
         G = G - dX[K:]
         if not (np.isfinite(U).all() and np.isfinite(G).all()):
             raise CollocationFailure("Newton diverged")
-        if np.max(np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))) <= 1e-13:
+        worst = float(np.max(np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))))
+        if newton_converged(worst, previous, it):
             break
+        previous = worst
     else:
         raise CollocationFailure("Newton did not converge")
     return _finish(col, prob, co, P0, a0, z0, hA, U, G)
@@ -189,7 +205,13 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
 
 def _finish(col, prob, co, P0, a0, z0, hA, U, G) -> StepResult:
     col.n_solves += 1
-    P = np.maximum(P0 + co.B @ G, 0.0)
+    P_raw = P0 + co.B @ G
+    closed = P_raw > 0.0  # where the contact is open there is no heat, and no closure to fail
+    if closed.any():
+        gain = float(np.max((prob.gamma * prob.law.smooth(U) * U)[closed]))
+        if col.modes.tail_p * gain >= 0.5:
+            raise HeatBeyondResolution(gain)
+    P = np.maximum(P_raw, 0.0)
     F = prob.eps1 * (prob.drive - prob.law.smooth(U) * P)
     a_end = co.E_end * a0 + co.CW_end @ G
     z_end = z0 + prob.direction * float(hA[-1] @ U)

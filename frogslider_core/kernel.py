@@ -28,7 +28,7 @@ _compiled = None
 
 
 def _newton_stribeck(P0, B, hA, u0, eps1, gamma, Bi, hT, drive, f_c, f_s, v_s, f_v, U, G,
-                     max_iter, rtol):
+                     max_iter):
     """Newton on (U, G) for the Radau collocation of SPEC §3 (see collocation._newton).
 
     Returns status: 0 converged, 1 not converged, 2 non-finite, 3 singular.
@@ -42,6 +42,7 @@ def _newton_stribeck(P0, B, hA, u0, eps1, gamma, Bi, hT, drive, f_c, f_s, v_s, f
     fp = np.zeros(K)
     F = np.zeros(K)
     Bm = np.zeros((K, K))
+    previous = np.inf
     for it in range(max_iter):
         for j in range(K):
             s = P0[j]
@@ -116,8 +117,10 @@ def _newton_stribeck(P0, B, hA, u0, eps1, gamma, Bi, hT, drive, f_c, f_s, v_s, f
             if not (np.isfinite(U[j]) and np.isfinite(G[j])):
                 return 2
             worst = max(worst, abs(R[j]) / (1.0 + abs(U[j])), abs(R[K + j]) / (1.0 + abs(G[j])))
-        if worst <= rtol:
+        # as collocation.newton_converged: 1e-13, or stagnation at round-off
+        if worst <= 1e-13 or (it >= 3 and worst <= 1e-10 and worst > 0.25 * previous):
             return 0
+        previous = worst
     return 1
 
 

@@ -17,7 +17,8 @@ import math
 import numpy as np
 
 from .friction import FrictionLaw
-from .collocation import CollocationFailure, ExpRadau, SlipProblem, solve_step
+from .collocation import (CollocationFailure, ExpRadau, HeatBeyondResolution, SlipProblem,
+                          solve_step)
 from .parameters import OUTPUTS, Parameters, SolverOptions
 from .stickslip import holds_stick, slip_direction
 from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
@@ -122,9 +123,20 @@ class FrogSlider:
         """
         m = self.modes
         num = float(m.w_p @ a) + m.tail_p * self.params.Bi * h_T
+        if num <= 0.0:  # open contact: no pressure, so no friction heat either
+            return 0.0
         den = 1.0 - m.tail_p * heat_gain
-        p = num / den
-        return p if p > 0.0 else 0.0
+        if den <= 0.5:
+            raise SolverError(self._beyond_resolution(heat_gain))
+        return num / den
+
+    def _beyond_resolution(self, heat_gain: float) -> str:
+        """The quasi-static tail holds while the friction heat gain gamma F(u) u (heat per unit
+        pressure) stays far below the truncated modes' rates mu_M^2 (tail gain < 1/2)."""
+        return (f"thermal runaway: the friction heat gain gamma F(u) u = {heat_gain:.4g} outruns "
+                f"the {self.modes.n_modes} thermal modes (tail gain {self.modes.tail_p * heat_gain:.3g}"
+                f" >= 0.5: a flash heating faster than conduction resolves; raise n_modes "
+                f"(the tail gain falls like n_modes^-3) if the flash is meant to be followed)")
 
     def _stuck_modes(self, a: np.ndarray, s: np.ndarray, h_T: float) -> np.ndarray:
         """Closed-form modal amplitudes after times s while stuck (Q = 0): rows are times."""
@@ -181,7 +193,10 @@ class FrogSlider:
             return
         s = dict(self._s)
         s["a"] = self._s["a"].copy()
-        self._run(s, dt, h_F, h_T)
+        try:
+            self._run(s, dt, h_F, h_T)
+        except HeatBeyondResolution as e:
+            raise SolverError(self._beyond_resolution(e.heat_gain) + f" near tau = {s['t']!r}") from None
         s["h_F"], s["h_T"] = h_F, h_T
         self._s = s
 
@@ -317,7 +332,9 @@ class FrogSlider:
                 break
             h *= max(0.1, 0.9 * err ** -expo) if math.isfinite(err) else 0.25
             if h < 1e-14 * max(1.0, s["t"]):
-                raise SolverError(f"step size underflow at tau = {s['t']!r}")
+                raise SolverError(f"step size underflow at tau = {s['t']!r} (zdot = {d * u0:.6g}, "
+                                  f"p = {start[0]:.6g}): the slip is faster than the solver can "
+                                  f"follow at tol = {opts.tol!r} with {self.modes.n_modes} modes")
         if not trusted:
             fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
             if h < remaining:
@@ -329,16 +346,22 @@ class FrogSlider:
             s["trusted_inputs"] = [h_F, h_T]
         a1, z1, u1 = sol.a_end, sol.z_end, float(sol.U[-1])
         event, h_neg = u1 < 0.0, h
-        if not event:
-            # the stop inside the step: a dip of the collocation polynomial, confirmed by a solve
-            # there (a grazing minimum just above 0 must not become a spurious event)
-            dense = col.dense @ np.concatenate([[u0], full.U])
-            k = int(np.argmin(dense))
-            if dense[k] < 0.0:
+        # the stop inside the step: a dip of the collocation polynomial, confirmed by a solve
+        # there (a grazing minimum just above 0 must not become a spurious event)
+        dense = col.dense @ np.concatenate([[u0], full.U])
+        k = int(np.argmin(dense))
+        try:
+            if not event and dense[k] < 0.0:
                 h_neg = h * col.samples[k]
                 event = float(solve_step(col, prob, a0, z0, u0, h_neg, start).U[-1]) < 0.0
-        if event:
-            h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, xtol)
+            if event:
+                h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, xtol)
+        except CollocationFailure:  # a sub-step failed: retry this step shorter (no progress yet)
+            s["h_next"] = 0.25 * h
+            s["trusted_inputs"] = None
+            if s["h_next"] < 1e-14 * max(1.0, s["t"]):
+                raise SolverError(f"step size underflow locating a stop at tau = {s['t']!r}")
+            return False, n
         s["a"], s["z"], s["u"] = a1, z1, u1
         s["t"] += h
         p = self._pressure(a1, P.gamma * self.law.scalar(u1) * u1, h_T)
