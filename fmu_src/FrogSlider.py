@@ -189,10 +189,45 @@ class FrogSlider(Fmi2Slave):
             return True
         try:
             core.advance(step_size, self.h_F, self.h_T)
-        except (ValueError, RuntimeError) as e:
-            self._fail(f"doStep from tau = {t!r} by {step_size!r}: {e}")
+        except Exception as e:  # noqa: BLE001 - any escape would be fmi2Fatal and a broken host
+            self._fail(f"doStep from tau = {t!r} by {step_size!r}: {type(e).__name__}: {e}")
         self._cache = None
         return True
+
+    # ------------------------------------------- typed access that never raises
+    # pythonfmu 0.7 turns any exception into fmi2Fatal with a broken interpreter state, e.g. a
+    # master reading the Boolean `stuck` with fmi2GetReal (cofmupy does): report fmi2Error instead.
+    def _guarded(self, kind, base, vrs, *args, default=None):
+        try:
+            return base(self, vrs, *args)
+        except (TypeError, KeyError, ValueError, IndexError) as e:
+            names = [self.vars[v].name if v in self.vars else f"#{v}" for v in vrs]
+            self._fail(f"fmi2{kind} on {names}: {e}")
+            return None if default is None else [default] * len(vrs)
+
+    def get_real(self, vrs):
+        return self._guarded("GetReal", Fmi2Slave.get_real, vrs, default=0.0)
+
+    def get_boolean(self, vrs):
+        return self._guarded("GetBoolean", Fmi2Slave.get_boolean, vrs, default=False)
+
+    def get_integer(self, vrs):
+        return self._guarded("GetInteger", Fmi2Slave.get_integer, vrs, default=0)
+
+    def get_string(self, vrs):
+        return self._guarded("GetString", Fmi2Slave.get_string, vrs, default="")
+
+    def set_real(self, vrs, values):
+        self._guarded("SetReal", Fmi2Slave.set_real, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guarded("SetBoolean", Fmi2Slave.set_boolean, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._guarded("SetInteger", Fmi2Slave.set_integer, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._guarded("SetString", Fmi2Slave.set_string, vrs, values)
 
     # ------------------------------------------------------ FMU state (all of it)
     def _get_fmu_state(self):

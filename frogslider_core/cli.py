@@ -11,7 +11,7 @@ from .plotting import plot_run
 from .scene import Scene, simulate
 
 
-COMMAND_MODULES = ["analysis_cli", "figures", "bench"]
+COMMAND_MODULES = ["analysis_cli", "extremes", "figures", "bench", "doctor"]
 
 
 def _progress(k, n):

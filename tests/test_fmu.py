@@ -153,6 +153,35 @@ def test_state_get_set_and_serialize(fmu_path, unzipdir):
     b.free()
 
 
+LOG = []
+_CALLBACKS = []
+
+
+def capturing_callbacks():
+    """fmi2 callbacks whose logger records (status, message) in LOG.
+
+    fmpy's logger proxy forwards *every* instance's messages to the last logger it wrapped, so
+    the callback must outlive the test (kept in _CALLBACKS) and also print, like fmpy's own."""
+    if not _CALLBACKS:
+        from fmpy import calloc, free
+        from fmpy.fmi1 import printLogMessage
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        def logger(env, inst, status, cat, message):
+            LOG.append((status, message.decode()))
+            printLogMessage(env, inst, status, cat, message)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))  # formats the variadic message as a C master would
+        _CALLBACKS.append(cb)
+    return _CALLBACKS[0]
+
+
 def fmi_status(call):
     with pytest.raises(FMICallException) as e:
         call()
@@ -189,22 +218,11 @@ def test_bad_input_is_an_fmi_error_naming_the_value(fmu_path, unzipdir):
 def test_bad_parameter_is_an_fmi_error_with_log(fmu_path, unzipdir, name, value, msg):
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    log = []
+    log = LOG
+    log.clear()
     s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="FrogSlider",
                   instanceName="p", fmiCallLogger=None)
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-    from fmpy.logging import addLoggerProxy
-
-    def logger(env, inst, status, cat, message):
-        log.append((status, message.decode()))
-
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(byref(cb))  # formats the variadic message as a C master would
+    cb = capturing_callbacks()
     s.instantiate(loggingOn=False, callbacks=cb)
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
@@ -297,3 +315,18 @@ def test_documentation_folder(fmu_path):
         assert z.read("resources/requirements.txt").decode().startswith("numpy")
     for name in OUTPUTS + ("h_F", "h_T", "Bi", "eps1"):
         assert f"<td>{name}</td>" in page
+
+
+def test_wrong_type_access_is_an_error_not_fatal(fmu_path, unzipdir):
+    """fmi2GetReal on the Boolean `stuck`, fmi2SetBoolean on a Real, an unknown value reference:
+    fmi2Error, and the instance keeps working (pythonfmu alone returns fmi2Fatal)."""
+    a = Instance(fmu_path, unzipdir, "types")
+    a.step(0.05)
+    before = a.get(*REALS)
+    assert fmi_status(lambda: a.s.getReal([a.vr["stuck"]])) == 3
+    assert fmi_status(lambda: a.s.setBoolean([a.vr["zdot"]], [True])) == 3
+    assert fmi_status(lambda: a.s.getReal([9999])) == 3
+    assert a.get(*REALS) == before
+    a.step(0.05)
+    assert all(math.isfinite(x) for x in a.get(*REALS))
+    a.free()

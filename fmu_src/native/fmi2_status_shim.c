@@ -9,6 +9,21 @@
  * and returns the worst status logged during that call (fmi2Error naming the variable and value).
  * Messages are passed to the master's logger as literal text ("%s"): a '%' in a message is safe.
  * Errors and warnings always reach the logger; other messages only with loggingOn.
+ *
+ * Exit order (evidence in tests/test_c_host.py): pythonfmu 0.7's library keeps its
+ * interpreter guard in a static std::shared_ptr<PyState> whose destructor runs from the exit
+ * handlers (__cxa_atexit), and also has an __attribute__((destructor)) onLibraryUnload() that
+ * assigns nullptr to that same shared_ptr. Its 26 STB_GNU_UNIQUE symbols make the library NODELETE, so
+ * dlclose never unloads it and that destructor always runs from _dl_fini at process exit: after the
+ * shared_ptr was destroyed, it releases the freed control block again (a 4-byte read-modify-write
+ * into freed heap memory). Depending on the heap that corrupts malloc's lists and the process
+ * aborts after a correct run ("free(): corrupted unsorted chunks"). This shim therefore calls the
+ * library's exported finalizePythonInterpreter() from an exit handler registered right after the
+ * library's static initialisation, i.e. run before the shared_ptr's destructor: the PyState is
+ * released while alive (Python finalised by pythonfmu's own thread, as designed) and the late
+ * destructor then finds an empty pointer. The shim pins itself (RTLD_NODELETE) so that handler is
+ * not run early by a dlclose of the shim, which would finalise Python under a host that unloads and
+ * reloads the FMU (a second Py_Initialize with numpy loaded does not work).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -59,6 +74,14 @@ static void* lib = NULL;
 static pthread_once_t once = PTHREAD_ONCE_INIT;
 static char load_error[4096] = "";
 
+typedef void (*finalize_t)(void);
+static finalize_t inner_finalize = NULL;
+
+/* Registered after the inner library's static constructors, so it runs before their destructors. */
+static void finalize_inner_at_exit(void) {
+    if (inner_finalize) inner_finalize();
+}
+
 static void load_inner(void) {
     Dl_info info;
     if (!dladdr((void*)&load_inner, &info) || !info.dli_fname) {
@@ -73,7 +96,16 @@ static void load_inner(void) {
     snprintf(suffix, sizeof suffix, "%s", dot);
     snprintf(dot, sizeof path - (size_t)(dot - path), "_pythonfmu%s", suffix);
     lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) snprintf(load_error, sizeof load_error, "status shim: %s", dlerror());
+    if (!lib) {
+        snprintf(load_error, sizeof load_error, "status shim: %s", dlerror());
+        return;
+    }
+    inner_finalize = (finalize_t)dlsym(lib, "finalizePythonInterpreter");
+    if (inner_finalize) {
+        /* stay mapped until exit so the handler below is run by exit(), not by a dlclose */
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+        atexit(finalize_inner_at_exit);
+    }
 }
 
 static void* sym(const char* name) {
@@ -81,10 +113,18 @@ static void* sym(const char* name) {
     return lib ? dlsym(lib, name) : NULL;
 }
 
+/* The instance whose FMI call is running on this thread. pythonfmu 0.7 keeps the callbacks of
+ * the first instance it saw and logs every later instance's messages through them (a stale
+ * componentEnvironment once that instance is freed), so messages are routed by the running
+ * call, never by env; a message outside any call is dropped. */
+static __thread Shim* current = NULL;
+
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
-    Shim* s = (Shim*)env;
+    Shim* s = current;
+    (void)env;
     if (!s) return;
+    instance = s->name;
     if (status > s->worst && status != fmi2Pending) s->worst = status;
     if (s->master.logger && (s->loggingOn || status == fmi2Warning || status >= fmi2Error))
         s->master.logger(s->master.componentEnvironment, instance, status, category, "%s", message);
@@ -95,8 +135,11 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     do {                                                                  \
         Shim* s_ = (Shim*)(c);                                            \
         if (!s_) return fmi2Error;                                        \
+        Shim* prev_ = current;                                            \
+        current = s_;                                                     \
         s_->worst = fmi2OK;                                               \
         fmi2Status st_ = (call);                                          \
+        current = prev_;                                                  \
         return st_ > s_->worst ? st_ : s_->worst;                         \
     } while (0)
 
@@ -153,7 +196,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     s->loggingOn = loggingOn;
     s->name = strdup(name ? name : "");
     /* the inner library always logs to us; we filter by the master's wish */
+    Shim* prev = current;
+    current = s;
     s->inner = f(name, type, guid, resources, &s->cb, visible, 1);
+    current = prev;
     if (!s->inner) {
         free(s->name);
         free(s);
@@ -165,7 +211,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Shim* s = (Shim*)c;
     if (!s) return;
+    Shim* prev = current;
+    current = s;
     INNER(fmi2FreeInstance)(s->inner);
+    current = prev == s ? NULL : prev;
     free(s->name);
     free(s);
 }
