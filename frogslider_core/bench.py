@@ -172,12 +172,13 @@ def timed(fn, repeats: int, budget: float):
 def rel_errors(values: dict, ref: dict, mask: np.ndarray) -> dict:
     """max |x - x_ref| / max |x_ref| over the window, per signal, and their max as 'err'."""
     out = {}
-    for k in SIGNALS:
+    present = [k for k in SIGNALS if k in values]  # a lean scene computes only what it asks for
+    for k in present:
         a = np.asarray(values[k], dtype=float)[mask]
         b = np.asarray(ref[k], dtype=float)[mask]
         d = np.abs(a - b)
         out[k] = float(d.max() / np.abs(b).max()) if np.all(np.isfinite(d)) else math.inf
-    out["err"] = max(out[k] for k in SIGNALS)
+    out["err"] = max(out[k] for k in present)
     return out
 
 
@@ -703,6 +704,13 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         sc = replace(scene, tol=tol)
         measure("core", "tol", tol, lambda: simulate(sc), lambda r: r.values, core_stats)
 
+    # --- a lean scene: only zdot and p asked for (build_fmu.py --scene); the mode count and the
+    # error control then serve p alone -------------------------------------------------------
+    for tol in cfg.core_tols:
+        sc = replace(scene, tol=tol, outputs=("zdot", "p"))
+        measure("core lean (zdot, p only)", "tol", tol, lambda: simulate(sc), lambda r: r.values,
+                core_stats)
+
     # --- the core over the mode count (tol fixed) -------------------------------------------
     sc_m = replace(scene, tol=cfg.mode_tol)
     for M in cfg.mode_counts:
@@ -1167,6 +1175,8 @@ def _style(fam):
                 c, mk, ls = "C7", "x", ":"
             if fam.startswith("core h_max"):
                 c, mk, ls = "C9", "+", ":"
+            if fam.startswith("core lean"):
+                c, mk, ls = "C8", "o", "--"
             return c, mk, ls
     return "k", ".", "-"
 

@@ -55,15 +55,16 @@ def modes_for_tolerance(tol: float, outputs=("theta",)) -> int:
     differently: theta(1) by cos(mu_m) (total weight ~ 2/mu^2, tail error ~ 2 g'/(3 pi^4 M^3)),
     theta(0) by 1 (alternating, ~ 2Bi/mu^3: ~ M^-4), p by sin(mu_m)/mu_m (~ 2Bi/mu^4: ~ M^-5);
     zdot, z and friction see the modes only through p. The constants are fitted to the paper's
-    stick-slip scene (|g'| up to ~1e3). For theta(1) a floor of 96 keeps the transient that follows
+    stick-slip scene (|g'| up to ~1e3; measured: zdot 9.6e-7 with 12 modes, theta(0) 8.4e-7 with
+    24) with a factor 2 of margin. For theta(1) a floor of 96 keeps the transient that follows
     a jump of h_T (it decays like exp(-(M pi)^2 s)) below 1e-9 one communication step of 1e-4 later.
     """
     need = []
     if "theta" in outputs:
         need.append(max(96, math.ceil((7.0 / tol) ** (1.0 / 3.0))))
     if "theta_center" in outputs:
-        need.append(max(16, math.ceil(48.0 * (5e-8 / tol) ** 0.25)))
-    need.append(max(12, math.ceil(24.0 * (1.2e-8 / tol) ** 0.2)))  # p, and all that depends on it
+        need.append(max(16, math.ceil(24.0 * (1.7e-6 / tol) ** 0.25)))
+    need.append(max(12, math.ceil(12.0 * (2e-6 / tol) ** 0.2)))  # p, and all that depends on it
     return int(min(20000, max(need)))
 
 
