@@ -31,6 +31,13 @@ class SolverError(RuntimeError):
     """The run cannot go on (thermal runaway, work cap reached); the state is left as it was."""
 
 
+class _StepCollapse(ArithmeticError):
+    """The slip step size underflowed: refine the modes, or report it as a SolverError."""
+
+
+MAX_MODES = 20000
+
+
 class FrogSlider:
     """Stepping object for the non-dimensional frog-slider (SPEC §3)."""
 
@@ -48,9 +55,10 @@ class FrogSlider:
         self.options = options
         self.law = law if law is not None else params.friction_law()
         self.F_static = float(self.law.static)
+        # a flash may refine the modes up to 16x the tolerance's count (each refinement doubles)
+        self._mode_cap = 16 * (options.n_modes or modes_for_tolerance(options.tol, options.outputs))
         n = options.n_modes or modes_for_tolerance(options.tol, options.outputs)
-        self.modes = ThermalModes.build(params.Bi, n)
-        self._col = ExpRadau(self.modes, K=4)
+        self._set_modes(n)
         self._ltol_factor = 0.1
         self._h_max = 2.0
         self.reset()
@@ -91,13 +99,13 @@ class FrogSlider:
         try:
             if state.get("version") != STATE_VERSION:
                 raise ValueError(f"state version {state.get('version')!r} != {STATE_VERSION}")
-            if state.get("n_modes") != self.modes.n_modes:
-                raise ValueError(f"state has {state.get('n_modes')!r} modes, this solver "
-                                 f"{self.modes.n_modes}")
+            n = state.get("n_modes")
+            if not (isinstance(n, int) and 1 <= n <= MAX_MODES):
+                raise ValueError(f"state has n_modes = {n!r}")
             if state.get("params") != self.params.to_dict():
                 raise ValueError("state was taken with other parameters")
             a = np.array(state["a"], dtype=float)
-            if a.shape != (self.modes.n_modes,) or not np.all(np.isfinite(a)):
+            if a.shape != (n,) or not np.all(np.isfinite(a)):
                 raise ValueError("state: modal amplitudes malformed")
             new = {k: state[k] for k in self._s}
             for k in ("t", "z", "u", "direction", "h_F", "h_T", "h_next"):
@@ -110,6 +118,8 @@ class FrogSlider:
             new["a"] = a
         except (KeyError, TypeError) as e:
             raise ValueError(f"state malformed: {e!r}") from None
+        if n != self.modes.n_modes:  # a state taken after a mode refinement (see _refine_modes)
+            self._set_modes(n)
         self._s = new
 
     def copy(self) -> "FrogSlider":
@@ -193,12 +203,42 @@ class FrogSlider:
             return
         s = dict(self._s)
         s["a"] = self._s["a"].copy()
+        saved = (self.modes, self._col)
         try:
             self._run(s, dt, h_F, h_T)
-        except HeatBeyondResolution as e:
-            raise SolverError(self._beyond_resolution(e.heat_gain) + f" near tau = {s['t']!r}") from None
+        except BaseException:
+            self.modes, self._col = saved  # a refinement inside a failed advance is undone too
+            raise
         s["h_F"], s["h_T"] = h_F, h_T
         self._s = s
+
+    def _set_modes(self, n: int) -> None:
+        use_kernel = getattr(self, "_col", None) is None or self._col.use_kernel
+        self.modes = ThermalModes.build(self.params.Bi, n)
+        self._col = ExpRadau(self.modes, K=4, use_kernel=use_kernel)
+
+    def _refine_modes(self, s: dict, h_T: float) -> bool:
+        """Double the mode count in place (a friction flash the modes cannot follow).
+
+        The first M eigenvalues do not change; the new modes start at their quasi-static values
+        c_m g / mu_m^2, which is what the tail closure assumed for them. Returns False at the cap.
+        """
+        M = self.modes.n_modes
+        n = min(MAX_MODES, 2 * M, max(M, self._mode_cap))
+        if n <= M:
+            return False
+        P = self.params
+        u = s["u"] if not s["stuck"] else 0.0
+        gain = P.gamma * self.law.scalar(u) * u
+        m = self.modes.tail_p * gain
+        p = self._pressure(s["a"], gain, h_T) if m < 0.5 else 0.0
+        g = P.Bi * h_T + gain * p
+        self._set_modes(n)
+        extra = self.modes.c[M:] * g / self.modes.lam[M:]
+        s["a"] = np.concatenate([s["a"], extra])
+        s["trusted_inputs"] = None
+        s["h_next"] = min(s["h_next"], 1e-3)
+        return True
 
     def _run(self, s: dict, dt: float, h_F: float, h_T: float) -> None:
         opts = self.options
@@ -215,7 +255,15 @@ class FrogSlider:
                 ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
                 steps += 1
             else:
-                ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol)
+                try:
+                    ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol)
+                except (_StepCollapse, HeatBeyondResolution) as e:
+                    if self._refine_modes(s, h_T):
+                        continue  # retry this slip step with twice the modes
+                    if isinstance(e, HeatBeyondResolution):
+                        raise SolverError(self._beyond_resolution(e.heat_gain)
+                                          + f" near tau = {s['t']!r}") from None
+                    raise SolverError(str(e)) from None
                 steps += n
             if ev:
                 events += 1
@@ -332,9 +380,10 @@ class FrogSlider:
                 break
             h *= max(0.1, 0.9 * err ** -expo) if math.isfinite(err) else 0.25
             if h < 1e-14 * max(1.0, s["t"]):
-                raise SolverError(f"step size underflow at tau = {s['t']!r} (zdot = {d * u0:.6g}, "
-                                  f"p = {start[0]:.6g}): the slip is faster than the solver can "
-                                  f"follow at tol = {opts.tol!r} with {self.modes.n_modes} modes")
+                raise _StepCollapse(f"step size underflow at tau = {s['t']!r} (zdot = {d * u0:.6g}, "
+                                    f"p = {start[0]:.6g}): the slip is faster than the solver "
+                                    f"can follow at tol = {opts.tol!r} even with "
+                                    f"{self.modes.n_modes} modes")
         if not trusted:
             fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
             if h < remaining:

@@ -30,20 +30,10 @@ from frogslider_core.stationary import stationary_roots
 # coulomb_m0_10, flash_reclose (CollocationFailure escaping advance(); an fmi2Fatal in the FMU,
 # after which the host aborts), open_contact_viscous (p > 0 and heat from nothing with h_T = -1: the
 # quasi-static tail closure p = num/(1 - tail_p gamma F(u) u) changed sign).
-XFAIL = {
-    "flash_reclose_viscous": "step-size collapse: s = FrogSlider(eps1=1e5, gamma=132.0, f_v=0.1); "
-                             "20 x s.advance(0.05, 1, -1) (contact open, the plate flies free); "
-                             "5 x s.advance(0.05, 1, 1) (tau = 1.25, u = 1.75e4); "
-                             "s.advance(0.05, 1, 1) -> SolverError('step size underflow at tau = "
-                             "1.2954614633472177 (zdot = 18136.5, p = 0) ...') in < 0.5 s, as the "
-                             "contact recloses (same with comm step 0.25). With tol = 1e-8 or "
-                             "options n_modes = 1000 the core resolves the flash and agrees with "
-                             "reference_mol.simulate_mol(scheme='fv', n_cells=800, grading=0.9) "
-                             "to 6 digits (stick at tau = 1.29546, p(1.3) = 1.5413e5, theta(1.3) "
-                             "= 1.047e6, p(1.5) = 49757 < p_max): the default 192 modes (tol "
-                             "1e-6) cannot follow it and the step control collapses instead of "
-                             "adding modes or saying so.",
-}
+# flash_reclose_viscous (a contact reclosing at zdot ~ 1.8e4 with viscous friction) collapsed the
+# step size at the default 192 modes; the core now refines the modes (192 -> 768) and follows the
+# flash: p(1.5) = 49757, as reference_mol (finite volumes, 800 graded cells) gives.
+XFAIL: dict = {}
 
 
 def param(name: str):
