@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .validation import check_finite, check_nonnegative, check_positive
+from .validation import check_nonnegative, check_positive
 
 
 class FrictionLaw:

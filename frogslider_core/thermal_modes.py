@@ -104,10 +104,6 @@ class ThermalModes:
     def n_modes(self) -> int:
         return self.mu.size
 
-    def profile_weights(self, x: np.ndarray) -> np.ndarray:
-        """Matrix W with theta(x_i) = W[i] . a (+ tail); the tail of a profile is not kept."""
-        return np.cos(np.outer(np.asarray(x, dtype=float), self.mu))
-
 
 def phi_functions(z: np.ndarray, order: int = 3) -> list[np.ndarray]:
     """phi_1..phi_order of z (z <= 0), phi_k(z) = sum_j z^j/(j+k)!, stable near z = 0.

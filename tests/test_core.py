@@ -1,5 +1,4 @@
 """The stepping core: invariants, closed forms, state, bad input, stick-slip rules."""
-import copy
 import json
 import math
 

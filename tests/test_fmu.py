@@ -2,7 +2,6 @@
 import math
 from ctypes import byref
 import zipfile
-from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -45,6 +44,14 @@ class Instance:
             self.set(**inputs)
         self.s.doStep(self.t, dt)
         self.t += dt
+
+    def run(self, n, dt=0.05):
+        """n steps of dt; the real outputs after each."""
+        out = []
+        for _ in range(n):
+            self.step(dt)
+            out.append(self.get(*REALS))
+        return out
 
     def free(self):
         self.s.terminate()
@@ -126,27 +133,16 @@ def test_state_get_set_and_serialize(fmu_path, unzipdir):
         a.step(0.05)
     st = a.s.getFMUstate()
     blob = a.s.serializeFMUstate(st)
-    first = []
-    for _ in range(60):
-        a.step(0.05)
-        first.append(a.get(*REALS))
+    first = a.run(60)
     a.s.setFMUstate(st)
     a.t = 47 * 0.05
-    again = []
-    for _ in range(60):
-        a.step(0.05)
-        again.append(a.get(*REALS))
-    assert first == again
+    assert a.run(60) == first
     # the serialized state moves to a second instance
     b = Instance(fmu_path, unzipdir, "b")
     st_b = b.s.deSerializeFMUstate(blob)
     b.s.setFMUstate(st_b)
     b.t = 47 * 0.05
-    moved = []
-    for _ in range(60):
-        b.step(0.05)
-        moved.append(b.get(*REALS))
-    assert moved == first
+    assert b.run(60) == first
     a.s.freeFMUstate(st)
     b.s.freeFMUstate(st_b)
     a.free()
