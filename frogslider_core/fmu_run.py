@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import Input, Result, Scene, output_grid
+from .scene import Input, Result, Scene, held_intervals, output_grid
 
 
 def default_fmu_path() -> Path:
@@ -32,7 +32,9 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="frogslider")
     hF, hT = Input("h_F", scene.h_F), Input("h_T", scene.h_T)
     grid = output_grid(scene.t_end, scene.dt)
+    cuts, _, h_F, h_T, record, _ = held_intervals(grid, hF, hT)
     reals = [n for n in scene.outputs if n != "stuck"]
+    vr_in, vr_out = [vr["h_F"], vr["h_T"]], [vr[n] for n in reals]
     values = {n: np.empty(grid.size) for n in scene.outputs}
     try:
         slave.instantiate()
@@ -42,21 +44,23 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
         slave.setReal([vr[k] for k in params], list(params.values()))
         slave.exitInitializationMode()
 
-        def record(k, t):
-            slave.setReal([vr["h_F"], vr["h_T"]], [hF.value(t), hT.value(t)])
-            for n, x in zip(reals, slave.getReal([vr[n] for n in reals])):
+        def record_row(k, t):
+            slave.setReal(vr_in, [hF.value(t), hT.value(t)])  # friction, stuck: feedthrough
+            for n, x in zip(reals, slave.getReal(vr_out)):
                 values[n][k] = x
             if "stuck" in values:
                 values["stuck"][k] = slave.getBoolean([vr["stuck"]])[0]
 
-        record(0, 0.0)
-        for k in range(1, grid.size):
-            t0, t1 = grid[k - 1], grid[k]
-            cuts = [t0, *sorted(set(hF.breakpoints(t0, t1) + hT.breakpoints(t0, t1))), t1]
-            for a, b in zip(cuts[:-1], cuts[1:]):
-                slave.setReal([vr["h_F"], vr["h_T"]], [hF.value(a), hT.value(a)])
-                slave.doStep(currentCommunicationPoint=a, communicationStepSize=b - a)
-            record(k, t1)
+        record_row(0, 0.0)
+        k = 0
+        for i in range(cuts.size - 1):
+            if i > 0 and not record[i - 1]:  # a recorded step has set this interval's inputs
+                slave.setReal(vr_in, [h_F[i], h_T[i]])
+            slave.doStep(currentCommunicationPoint=cuts[i],
+                         communicationStepSize=cuts[i + 1] - cuts[i])
+            if record[i]:
+                k += 1
+                record_row(k, cuts[i + 1])
         slave.terminate()
     finally:
         slave.freeInstance()

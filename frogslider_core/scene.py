@@ -56,6 +56,13 @@ class Input:
         k = np.searchsorted(self.times, t, side="right") - 1
         return float(self.values[k]) if k >= 0 else 0.0
 
+    def at(self, ts: np.ndarray) -> np.ndarray:
+        """``value`` at each of ``ts``."""
+        if self.fn is not None:
+            return np.array([self.value(float(t)) for t in ts])
+        k = np.searchsorted(self.times, ts, side="right") - 1
+        return np.where(k >= 0, self.values[np.maximum(k, 0)], 0.0)
+
     def breakpoints(self, t0: float, t1: float) -> list[float]:
         if self.fn is not None:
             return []
@@ -152,27 +159,43 @@ def output_grid(t_end: float, dt: float) -> np.ndarray:
     return grid if math.isclose(grid[-1], t_end, rel_tol=1e-12) else np.append(grid, t_end)
 
 
+def held_intervals(grid: np.ndarray, hF: Input, hT: Input):
+    """The output grid cut at the tables' breakpoints: (cuts, dt, h_F, h_T, record, h_F_out) for
+    ``FrogSlider.advance_batch``; record marks the intervals that end on a grid point."""
+    inside = [t for inp in (hF, hT) if inp.fn is None for t in inp.times
+              if grid[0] < t < grid[-1]]
+    cuts = np.union1d(grid, inside) if inside else grid
+    ends = cuts[1:]
+    return (cuts, np.diff(cuts), hF.at(cuts[:-1]), hT.at(cuts[:-1]), np.isin(ends, grid),
+            hF.at(ends))
+
+
 def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> Result:
-    """Run ``scene`` on the core; outputs on the grid 0, dt, ..., t_end (SPEC §9 names)."""
+    """Run ``scene`` on the core; outputs on the grid 0, dt, ..., t_end (SPEC §9 names).
+
+    The held-input intervals go to ``FrogSlider.advance_batch``, in ~50 chunks when ``progress``
+    is given (``progress(k, n)`` after each, k output steps of n done).
+    """
     slider = slider or scene.make_slider()
     hF, hT = Input("h_F", scene.h_F), Input("h_T", scene.h_T)
     grid = output_grid(scene.t_end, scene.dt)
     values = {name: np.empty(grid.size) for name in scene.outputs}
-
-    def record(k):
-        out = slider.outputs(h_F=hF.value(grid[k]), which=scene.outputs)
+    out = slider.outputs(h_F=hF.value(grid[0]), which=scene.outputs)
+    for name in scene.outputs:
+        values[name][0] = out[name]
+    _, dt, h_F, h_T, record, h_F_out = held_intervals(grid, hF, hT)
+    n = grid.size - 1
+    ends = np.flatnonzero(record) + 1  # interval index just past grid point k (k = 1..n)
+    chunk = max(1, n // 50) if progress is not None else max(1, n)
+    for k0 in range(0, n, chunk):
+        k1 = min(n, k0 + chunk)
+        i0, i1 = (ends[k0 - 1] if k0 else 0), ends[k1 - 1]
+        rec = slider.advance_batch(dt[i0:i1], h_F[i0:i1], h_T[i0:i1], record[i0:i1],
+                                   h_F_out[i0:i1], which=scene.outputs)
         for name in scene.outputs:
-            values[name][k] = out[name]
-
-    record(0)
-    for k in range(1, grid.size):
-        t0, t1 = grid[k - 1], grid[k]
-        cuts = [t0, *sorted(set(hF.breakpoints(t0, t1) + hT.breakpoints(t0, t1))), t1]
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            slider.advance(b - a, hF.value(a), hT.value(a))
-        record(k)
+            values[name][k0 + 1:k1 + 1] = rec[name]
         if progress is not None:
-            progress(k, grid.size - 1)
+            progress(k1, n)
     stats = {"n_steps": slider.get_state()["n_steps"], "n_events": slider.get_state()["n_events"],
              "n_modes": slider.modes.n_modes}
     return Result(grid, values, scene, stats)

@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 
-from .friction import FrictionLaw
+from . import kernel
+from .friction import Coulomb, FrictionLaw, Stribeck
 from .collocation import (CollocationFailure, ExpRadau, HeatBeyondResolution, SlipProblem,
                           solve_step)
 from .parameters import OUTPUTS, Parameters, SolverOptions
@@ -36,6 +37,9 @@ class _StepCollapse(ArithmeticError):
 
 
 MAX_MODES = 20000
+_NO_RECORD = np.zeros(1, dtype=np.bool_)  # advance(): one interval, no outputs recorded
+_NO_RECORD_HF = np.zeros(1)
+_NO_ROWS = np.empty((0, len(OUTPUTS)))
 
 
 class FrogSlider:
@@ -165,6 +169,14 @@ class FrogSlider:
         """
         s, P, m = self._s, self.params, self.modes
         h_F = s["h_F"] if h_F is None else check_finite("h_F", h_F)
+        compiled = self._stepper()
+        if compiled is not None:  # the same arithmetic as advance_batch's recorded outputs
+            row = np.empty(len(OUTPUTS))
+            if compiled.outputs(self._packed_state(), s["a"], h_F, self._kernel_args()[0],
+                                self._kernel_args()[5], row):
+                return {w: bool(row[i]) if w == "stuck" else float(row[i])
+                        for i, w in enumerate(OUTPUTS) if w in which}
+            # else the reference below raises the error (the tail closure failing)
         a, u, d = s["a"], s["u"], s["direction"]
         f = self.law.scalar(u)
         heat_gain = 0.0 if s["stuck"] else P.gamma * f * u
@@ -201,21 +213,120 @@ class FrogSlider:
         h_T = check_finite("h_T", h_T)
         if dt == 0.0:
             return
+        if self._stepper() is not None:
+            if self._run_compiled(np.array([dt]), np.array([h_F]), np.array([h_T]),
+                                  _NO_RECORD, _NO_RECORD_HF, _NO_ROWS)[2] == 0:
+                return
+            # handed back (a flash, a cap, a runaway): the reference path below redoes it
         s = dict(self._s)
         s["a"] = self._s["a"].copy()
-        saved = (self.modes, self._col)
+        saved = (self.modes, self._col, self._kargs)
         try:
             self._run(s, dt, h_F, h_T)
         except BaseException:
-            self.modes, self._col = saved  # a refinement inside a failed advance is undone too
+            # a refinement inside a failed advance is undone too
+            self.modes, self._col, self._kargs = saved
             raise
         s["h_F"], s["h_T"] = h_F, h_T
         self._s = s
+
+    def advance_batch(self, dt, h_F, h_T, record=None, h_F_out=None, which=OUTPUTS) -> dict:
+        """``advance(dt[i], h_F[i], h_T[i])`` for i = 0, 1, ...; after each interval with
+        ``record[i]`` (default: all) the outputs, with ``h_F_out[i]`` (default: h_F[i]) as the
+        direct-feedthrough input. Returns {name: array of the recorded values}.
+
+        The same steps as the loop of ``advance`` calls, without its per-call cost (with numba
+        the whole loop is compiled). On an error, the state is that after the last completed
+        interval; the exception says which interval failed.
+        """
+        dt = np.array(dt, dtype=float, ndmin=1)
+        n = dt.size
+        h_F = np.broadcast_to(np.asarray(h_F, dtype=float), (n,)).copy()
+        h_T = np.broadcast_to(np.asarray(h_T, dtype=float), (n,)).copy()
+        record = (np.ones(n, dtype=np.bool_) if record is None
+                  else np.broadcast_to(np.asarray(record, dtype=np.bool_), (n,)).copy())
+        h_F_out = h_F.copy() if h_F_out is None else \
+            np.broadcast_to(np.asarray(h_F_out, dtype=float), (n,)).copy()
+        for name, x in (("dt", dt), ("h_F", h_F), ("h_T", h_T), ("h_F_out", h_F_out)):
+            bad = np.flatnonzero(~np.isfinite(x) | ((x < 0) if name == "dt" else False))
+            if bad.size:
+                raise ValueError(f"{name}[{bad[0]}] = {float(x[bad[0]])!r}: "
+                                 + ("must be finite and >= 0" if name == "dt" else "must be finite"))
+        unknown = [w for w in which if w not in OUTPUTS]
+        if unknown:
+            raise ValueError(f"unknown output(s) {unknown}; known: {list(OUTPUTS)}")
+        rows = np.empty((int(record.sum()), len(OUTPUTS)))
+        i = row = 0
+        while i < n:
+            if self._stepper() is not None:
+                done, wrote, _ = self._run_compiled(dt[i:], h_F[i:], h_T[i:], record[i:],
+                                                    h_F_out[i:], rows[row:])
+                i, row = i + done, row + wrote
+                if i == n:
+                    break
+            try:  # the reference path: one interval (then the compiled loop again)
+                self.advance(dt[i], h_F[i], h_T[i])
+            except (SolverError, ValueError) as e:
+                raise type(e)(f"interval {i} (tau = {self.time!r}): {e}") from e
+            if record[i]:
+                out = self.outputs(h_F=h_F_out[i])
+                rows[row] = [float(out[k]) for k in OUTPUTS]
+                row += 1
+            i += 1
+        return {w: (rows[:, OUTPUTS.index(w)] != 0.0) if w == "stuck" else
+                rows[:, OUTPUTS.index(w)].copy() for w in which}
+
+    # ------------------------------------------------------ compiled path
+    def _stepper(self):
+        """The compiled stepper (kernel.stepper), for the laws it knows (Stribeck, Coulomb)."""
+        if not self._col.use_kernel or type(self.law) not in (Stribeck, Coulomb):
+            return None
+        return kernel.stepper()
+
+    def _kernel_args(self) -> tuple:
+        """The constant arrays of stepper_kernel.run_intervals (built once per mode set)."""
+        if self._kargs is None:
+            P, o, m, col, law = self.params, self.options, self.modes, self._col, self.law
+            prm = np.array([P.eps1, P.gamma, P.Bi, P.m0, law.f_c, law.f_s, law.v_s, law.f_v,
+                            self.F_static, o.tol * self._ltol_factor, self._h_max, o.p_max,
+                            o.max_steps, o.max_events, "z" in o.outputs, "theta" in o.outputs,
+                            "theta_center" in o.outputs, m.tail_p, m.tail_face, m.tail_center],
+                           dtype=float)
+            md = np.ascontiguousarray(np.stack([m.lam, m.c, m.w_p, m.w_face, m.w_center]))
+            K, M, C = col.K, m.n_modes, 16  # C: the step-coefficient cache's slots
+            self._kargs = (prm, col.c, np.ascontiguousarray(col.A), np.ascontiguousarray(col.L),
+                           col._fact, md, np.ascontiguousarray(col.dense), col.samples,
+                           np.full(C, np.nan), np.empty((C, K, M)), np.empty((C, K, M)),
+                           np.empty((C, K, K)), np.empty((C, M, K)), np.zeros(1, dtype=np.int64))
+        return self._kargs
+
+    def _packed_state(self) -> np.ndarray:
+        """The scalar state in stepper_kernel's layout (ST_* indices)."""
+        s = self._s
+        ti = s["trusted_inputs"]
+        return np.array([s["t"], s["z"], s["u"], s["direction"], s["stuck"], s["h_next"],
+                         ti is not None, ti[0] if ti else 0.0, ti[1] if ti else 0.0,
+                         s["n_steps"], s["n_events"], s["h_F"], s["h_T"]], dtype=float)
+
+    def _run_compiled(self, dt, h_F, h_T, record, h_F_out, rows):
+        """Run intervals through the compiled loop; commits the state of every interval done.
+        Returns (intervals done, rows written, bail code: 0 = all done)."""
+        st, a = self._packed_state(), self._s["a"].copy()
+        done, wrote, code = self._stepper().run_intervals(st, a, dt, h_F, h_T, record, h_F_out,
+                                                          rows, *self._kernel_args())
+        if done:
+            self._s = {"t": float(st[0]), "a": a, "z": float(st[1]), "u": float(st[2]),
+                       "direction": float(st[3]), "stuck": bool(st[4]), "h_next": float(st[5]),
+                       "trusted_inputs": [float(st[7]), float(st[8])] if st[6] else None,
+                       "n_steps": int(st[9]), "n_events": int(st[10]),
+                       "h_F": float(st[11]), "h_T": float(st[12])}
+        return int(done), int(wrote), int(code)
 
     def _set_modes(self, n: int) -> None:
         use_kernel = getattr(self, "_col", None) is None or self._col.use_kernel
         self.modes = ThermalModes.build(self.params.Bi, n)
         self._col = ExpRadau(self.modes, K=4, use_kernel=use_kernel)
+        self._kargs = None
 
     def _refine_modes(self, s: dict, h_T: float) -> bool:
         """Double the mode count in place (a friction flash the modes cannot follow).

@@ -1,27 +1,150 @@
-"""The compiled Newton (numba) and the numpy reference path give the same steps."""
+"""The compiled stepper (numba: stepper_kernel.run_intervals) and the numpy reference path.
+
+The reference path (``use_kernel = False``: slider._run, collocation._newton) is what the rest of
+the suite checks against closed forms and the independent method of lines; here the compiled path
+must take the same steps (same step and event counts, values to round-off), hand every unusual
+interval back to the reference path, and keep the error contract (state untouched on error).
+"""
+import math
+
 import numpy as np
 import pytest
 
-from frogslider_core import FrogSlider, kernel
+from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated, kernel
+from frogslider_core.scene import Scene, simulate
 
-
-pytestmark = pytest.mark.skipif(kernel.newton_stribeck() is None,
+pytestmark = pytest.mark.skipif(kernel.stepper() is None,
                                 reason="numba not installed or disabled (FROGSLIDER_NUMBA=0)")
 
+NAMES = ("z", "zdot", "p", "theta", "theta_center", "friction")
 
-def run(eps1, use_kernel, h_F=1.0):
-    s = FrogSlider(eps1=eps1)
-    s._col.use_kernel = use_kernel
+
+def loop(slider, use_kernel, inputs, dt):
+    """advance(dt) per entry of inputs [(h_F, h_T), ...] and the outputs after each."""
+    slider._col.use_kernel = use_kernel
     out = []
-    for k in range(200):
-        s.advance(0.05, h_F if k < 150 else -h_F, 1.0)
-        out.append([s.outputs()[n] for n in ("zdot", "p", "theta", "z")])
-    return np.array(out), s
+    for h_F, h_T in inputs:
+        slider.advance(dt, h_F, h_T)
+        o = slider.outputs()
+        out.append([o[n] for n in NAMES] + [float(o["stuck"])])
+    return np.array(out)
 
 
-@pytest.mark.parametrize("eps1", [400.0, 800.0])
-def test_kernel_and_numpy_paths_agree(eps1):
-    a, sa = run(eps1, True)
-    b, sb = run(eps1, False)
-    assert np.max(np.abs(a - b) / (1 + np.abs(b))) < 1e-11
-    assert sa.get_state()["n_events"] == sb.get_state()["n_events"]
+SCENARIOS = {
+    "eps400": (dict(eps1=400.0), lambda k: (1.0, 1.0), 0.05, 400),
+    "eps800_reversal": (dict(eps1=800.0), lambda k: (1.0 if k < 300 else -1.0, 1.0), 0.05, 400),
+    "hT_steps_open": (dict(eps1=800.0), lambda k: (1.0, [1.0, -0.5, 2.0][(k // 60) % 3]), 0.05,
+                      300),
+    "small_steps": (dict(eps1=800.0), lambda k: (1.0, 1.0), 1e-3, 2000),
+    "long_steps": (dict(eps1=586.5), lambda k: (1.0, 1.0), 2.5, 40),
+    "viscous_gamma": (dict(eps1=1e4, gamma=20.0, f_v=0.05), lambda k: (1.0, 1.0), 0.05, 100),
+    "stuck_threshold": (dict(m0=0.05), lambda k: (1.84108 * (1.001 if k % 2 else 0.999), 1.0),
+                        1e-3, 300),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_compiled_and_reference_paths_agree(name, tol):
+    kw, inputs, dt, n = SCENARIOS[name]
+    seq = [inputs(k) for k in range(n)]
+    sa = FrogSlider(**kw, options={"tol": tol})
+    sb = FrogSlider(**kw, options={"tol": tol})
+    a = loop(sa, True, seq, dt)
+    b = loop(sb, False, seq, dt)
+    scale = 1.0 + np.max(np.abs(b), axis=0)
+    assert np.max(np.abs(a - b) / scale) < 1e-10
+    ga, gb = sa.get_state(), sb.get_state()
+    assert (ga["n_steps"], ga["n_events"]) == (gb["n_steps"], gb["n_events"])
+    assert ga["stuck"] == gb["stuck"] and ga["trusted_inputs"] == gb["trusted_inputs"]
+
+
+def test_coulomb_law_compiled_and_tabulated_law_reference():
+    seq = [(1.0, 1.0)] * 200
+    a = loop(FrogSlider(eps1=800.0, law=Coulomb(0.09)), True, seq, 0.05)
+    b = loop(FrogSlider(eps1=800.0, law=Coulomb(0.09)), False, seq, 0.05)
+    assert np.max(np.abs(a - b) / (1 + np.abs(b))) < 1e-10
+    tab = FrogSlider(eps1=800.0, law=Tabulated([0.0, 10.0, 100.0], [0.09, 0.07, 0.06]))
+    assert tab._stepper() is None  # other laws run on the reference path
+
+
+def test_advance_batch_is_the_advance_loop():
+    """advance_batch gives bit for bit what advance + outputs give, and leaves the same state."""
+    rng = np.random.default_rng(7)
+    n = 300
+    dt = rng.uniform(0.0, 0.1, n)
+    dt[::37] = 0.0
+    h_F = rng.choice([1.0, 0.6, -1.0], n)
+    h_T = rng.choice([1.0, 0.0, 2.0], n)
+    record = rng.random(n) < 0.7
+    h_F_out = np.roll(h_F, -1)
+    for use_kernel in (True, False):
+        sa, sb = FrogSlider(eps1=800.0), FrogSlider(eps1=800.0)
+        sa._col.use_kernel = sb._col.use_kernel = use_kernel
+        rec = sa.advance_batch(dt, h_F, h_T, record, h_F_out)
+        rows = []
+        for i in range(n):
+            sb.advance(dt[i], h_F[i], h_T[i])
+            if record[i]:
+                rows.append(sb.outputs(h_F=h_F_out[i]))
+        for k in rec:
+            assert np.array_equal(rec[k], [r[k] for r in rows]), (use_kernel, k)
+        assert sa.get_state() == sb.get_state()
+
+
+def test_simulate_uses_the_batch_and_matches_the_reference_path():
+    sc = Scene.builtin("paper_eps800")
+    fast = simulate(sc)
+    ref_slider = sc.make_slider()
+    ref_slider._col.use_kernel = False
+    ref = simulate(sc, slider=ref_slider)
+    for n in NAMES:
+        assert np.max(np.abs(fast[n] - ref[n])) < 1e-10 * (1 + np.max(np.abs(ref[n]))), n
+    assert np.array_equal(fast["stuck"], ref["stuck"])
+    assert fast.stats == ref.stats
+
+
+def test_flash_is_handed_back_and_refined_like_the_reference():
+    """The friction flash of extremes 'flash_reclose_viscous' needs a mode refinement: the compiled
+    loop hands the interval back, the reference path refines, the compiled loop goes on."""
+    kw = dict(eps1=1e5, gamma=132.0, f_v=0.1)
+    seq = [(1.0, -1.0 if k < 20 else 1.0) for k in range(40)]
+    sa, sb = FrogSlider(**kw), FrogSlider(**kw)
+    a = loop(sa, True, seq, 0.05)
+    b = loop(sb, False, seq, 0.05)
+    assert sa.modes.n_modes == sb.modes.n_modes > FrogSlider(**kw).modes.n_modes
+    assert np.max(np.abs(a - b) / (1 + np.max(np.abs(b), axis=0))) < 1e-9
+    assert a[29, NAMES.index("p")] == pytest.approx(49757, rel=1e-3)  # tau = 1.5
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+def test_errors_keep_the_state_in_both_paths(use_kernel):
+    """A runaway (p > p_max) and the event cap: SolverError, the state as before the call (a
+    batch keeps the intervals it completed)."""
+    s = FrogSlider()
+    s._col.use_kernel = use_kernel
+    s.advance(5.0, 1.0, 1.0)
+    before = s.get_state()
+    with pytest.raises(SolverError, match="p_max"):
+        s.advance(5.0, 1e6, 1.0)
+    assert s.get_state() == before
+    # events of the scene near tau = 0, 2.3, 3.x, 6.x, 7.x, 10.x, 11.x: one per unit interval
+    capped = FrogSlider(options={"max_events": 1})
+    capped._col.use_kernel = use_kernel
+    for _ in range(4):
+        capped.advance(1.0, 1.0, 1.0)
+    with pytest.raises(SolverError, match=r"interval 2 .*max_events"):
+        capped.advance_batch([3.0, 3.0, 2.0, 1.0], 1.0, 1.0)  # 10..12 holds two events
+    assert capped.time == 10.0 and capped.get_state()["n_events"] == 5
+    assert all(np.isfinite(list(capped.outputs(which=NAMES).values())))
+
+
+def test_advance_batch_rejects_bad_input_by_name_and_index():
+    s = FrogSlider()
+    with pytest.raises(ValueError, match=r"dt\[1\] = -0.1"):
+        s.advance_batch([0.1, -0.1], 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"h_T\[2\] = nan"):
+        s.advance_batch([0.1] * 3, 1.0, [1.0, 1.0, float("nan")])
+    with pytest.raises(ValueError, match="unknown output"):
+        s.advance_batch([0.1], 1.0, 1.0, which=("speed",))
+    assert s.time == 0.0
