@@ -578,8 +578,10 @@ def run_fmu_child(cfg: Config, verbose: bool) -> dict:
 
 # ------------------------------------------------------------------------------ profile
 def profile_core(scene: Scene, out_dir: Path) -> dict:
-    """cProfile of one core run of the scene; writes profile.txt, returns a summary."""
+    """cProfile of one run of the scene on the core's numpy reference path (the compiled
+    stepper is one opaque call to cProfile); writes profile.txt, returns a summary."""
     slider = scene.make_slider()
+    slider._col.use_kernel = False
     pr = cProfile.Profile()
     c0 = time.process_time()
     pr.enable()
@@ -704,6 +706,16 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         sc = replace(scene, tol=tol)
         measure("core", "tol", tol, lambda: simulate(sc), lambda r: r.values, core_stats)
 
+    # --- the same on the numpy reference path (what runs without numba) -----------------------
+    def reference_path(sc):
+        sl = sc.make_slider()
+        sl._col.use_kernel = False
+        return simulate(sc, slider=sl)
+    for tol in cfg.core_tols:
+        sc = replace(scene, tol=tol)
+        measure("core, numpy path (no numba)", "tol", tol, lambda: reference_path(sc),
+                lambda r: r.values, core_stats)
+
     # --- a lean scene: only zdot and p asked for (build_fmu.py --scene); the mode count and the
     # error control then serve p alone -------------------------------------------------------
     for tol in cfg.core_tols:
@@ -808,13 +820,9 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
 
 
 def _kernel_state() -> str:
-    """Which Newton kernel the core uses (frogslider_core.kernel: optional numba)."""
-    try:
-        from . import kernel
-    except ImportError:
-        return "numpy (no kernel module)"
-    avail = getattr(kernel, "AVAILABLE", None)
-    return ("numba kernel" if avail else "numpy path") + \
+    """Which path the core runs (frogslider_core.kernel: the optional numba stepper)."""
+    from . import kernel
+    return ("compiled stepper (numba)" if kernel.stepper() is not None else "numpy path") + \
         f" (FROGSLIDER_NUMBA={os.environ.get('FROGSLIDER_NUMBA', 'unset')})"
 
 
@@ -1013,7 +1021,7 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
     L += [f"Machine: {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, numpy "
           f"{m['numpy']}; load average at start {fmt(m['load_start'] and m['load_start'][0])}, at"
           f" end {fmt(m['load_end'] and m['load_end'][0])}. OpenBLAS pinned to 1 thread in: "
-          f"{', '.join(m['blas_pinned']) or 'none found'}. Core Newton: {m.get('kernel')}. "
+          f"{', '.join(m['blas_pinned']) or 'none found'}. Core: {m.get('kernel')}. "
           f"Code: {m['git']}. Benchmark took "
           f"{R['elapsed_wall']:.0f} s wall ({R['elapsed_cpu']:.0f} s CPU).", ""]
     L += ["## Reference", "",
@@ -1124,7 +1132,7 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
                                  if "max_ratio" in fl else "."), ""]
     pr = R.get("profile")
     if pr:
-        plain = [r for r in _family(R, "core") if r["value"] == 1e-6]
+        plain = [r for r in _family(R, "core, numpy path (no numba)") if r["value"] == 1e-6]
         L += profile_section(pr, plain[0]["cpu"] if plain else None)
     (out_dir / "bench.md").write_text("\n".join(L) + "\n")
     (out_dir / "bench.json").write_text(json.dumps(_jsonable(R), indent=1, allow_nan=True))
@@ -1132,7 +1140,11 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
 
 def profile_section(pr, plain=None) -> list[str]:
     un = f", {plain:.3g} s without it" if plain else ""
-    L = ["## Profile of the core (cProfile, scene at default tol)", "",
+    L = ["## Profile of the core's numpy path (cProfile, scene at default tol)", "",
+         "The profile that led to the compiled stepper (stepper_kernel.py): on the numpy path "
+         "nearly all time is Python and small-array numpy glue around the collocation solves. "
+         "The compiled stepper runs the same steps in one call (see `core` against `core, numpy "
+         "path` in the table above).", "",
          f"One run: {pr['n_outputs']} output steps, {pr['n_steps']} internal steps, "
          f"{pr['n_events']} events, {pr['n_modes']} modes; {pr['total']:.3g} s under the profiler"
          f"{un} (cProfile inflates the cost of each Python call, so many-call functions weigh "

@@ -312,6 +312,8 @@ class FrogSlider:
         """Run intervals through the compiled loop; commits the state of every interval done.
         Returns (intervals done, rows written, bail code: 0 = all done)."""
         st, a = self._packed_state(), self._s["a"].copy()
+        prm = self._kernel_args()[0]
+        prm[9], prm[10] = self.options.tol * self._ltol_factor, self._h_max  # may be retuned
         done, wrote, code = self._stepper().run_intervals(st, a, dt, h_F, h_T, record, h_F_out,
                                                           rows, *self._kernel_args())
         if done:
