@@ -900,12 +900,14 @@ def analyse(R: dict, cfg: Config) -> None:
         T.append(dict(name="core >= 50x faster than the baseline at <= 1e-6 error", ok=None,
                       detail="no core run reached 1e-6" if base else "baseline not run"))
     fmu_rows = [r for r in _family(R, "FMU (fmpy, comm 0.05)")]
-    fmu_def = [r for r in fmu_rows if r["value"] == 1e-6] or fmu_rows
+    # as for the core: the cheapest FMU run at <= 1e-6 error
+    fmu_def = sorted([r for r in fmu_rows if r.get("err", math.inf) <= 1e-6],
+                     key=lambda r: r["cpu"]) or [r for r in fmu_rows if r["value"] == 1e-6]
     if base and fmu_def:
         f = fmu_def[0]
         ratio = base["cpu"] / f["cpu"]
         T.append(dict(name=f"whole FMU run under fmpy (400 doSteps of 0.05) >= 25x faster than "
-                           f"the baseline",
+                           f"the baseline, at <= 1e-6 error",
                       ok=ratio >= 25, ratio=ratio,
                       detail=f"FMU tol {f['value']:g}: {f['cpu']:.3g} s (err {f['err']:.2g}, "
                              f"incl. extract + instantiate; the process's first run "

@@ -11,6 +11,7 @@ size. Order 2K-1 at the step end for the smooth part (K = 4: order 7), stiffly a
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -42,6 +43,22 @@ def radau_iia(K: int):
     return c, A, L
 
 
+@functools.lru_cache(maxsize=4)
+def _method_constants(K: int):
+    """c, A, L of radau_iia, k! (k < K), and the Lagrange matrix of the dense output (through
+    0, c_1..c_K) on 32 samples of the step; read-only, shared by every ExpRadau of this K."""
+    c, A, L = radau_iia(K)
+    fact = np.array([math.factorial(k) for k in range(K)], dtype=float)
+    x = np.concatenate([[0.0], c])
+    samples = np.linspace(0.0, 1.0, 33)[1:]
+    dense = np.array([[np.prod([(s - xj) / (xi - xj) for j, xj in enumerate(x) if j != i])
+                       for i, xi in enumerate(x)] for s in samples])
+    out = tuple(np.ascontiguousarray(a) for a in (c, A, L, fact, samples, dense))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 @dataclass
 class StepCoefficients:
     E_nodes: np.ndarray   # (K, M) exp(-lam c_j h)
@@ -59,15 +76,9 @@ class ExpRadau:
         self.modes = modes
         self.use_kernel = use_kernel  # the compiled Newton where numba is there (kernel.py)
         self.K = K
-        self.c, self.A, self.L = radau_iia(K)
+        self.c, self.A, self.L, self._fact, self.samples, self.dense = _method_constants(K)
         self.order = 2 * K - 1
-        self._fact = np.array([math.factorial(k) for k in range(K)], dtype=float)
         self.eye = np.eye(K)
-        # the Lagrange matrix of the dense output (through 0, c_1..c_K) on a sample of the step
-        x = np.concatenate([[0.0], self.c])
-        self.samples = np.linspace(0.0, 1.0, 33)[1:]
-        self.dense = np.array([[np.prod([(s - xj) / (xi - xj) for j, xj in enumerate(x) if j != i])
-                                for i, xi in enumerate(x)] for s in self.samples])
         self._cache: OrderedDict = OrderedDict()
         self._cache_size = cache_size
         self.n_solves = 0

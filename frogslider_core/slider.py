@@ -294,8 +294,9 @@ class FrogSlider:
                            dtype=float)
             md = np.ascontiguousarray(np.stack([m.lam, m.c, m.w_p, m.w_face, m.w_center]))
             K, M, C = col.K, m.n_modes, 16  # C: the step-coefficient cache's slots
-            self._kargs = (prm, col.c, np.ascontiguousarray(col.A), np.ascontiguousarray(col.L),
-                           col._fact, md, np.ascontiguousarray(col.dense), col.samples,
+            # writable copies: numba compiles read-only arrays as another signature
+            self._kargs = (prm, *(np.array(x) for x in (col.c, col.A, col.L, col._fact)), md,
+                           np.array(col.dense), np.array(col.samples),
                            np.full(C, np.nan), np.empty((C, K, M)), np.empty((C, K, M)),
                            np.empty((C, K, K)), np.empty((C, M, K)), np.zeros(1, dtype=np.int64))
         return self._kargs

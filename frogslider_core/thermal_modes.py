@@ -12,6 +12,7 @@ static response to a unit flux is the uniform 1/Bi (SPEC §5 with nu = 0).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -85,6 +86,12 @@ class ThermalModes:
 
     @classmethod
     def build(cls, Bi: float, n_modes: int) -> "ThermalModes":
+        """The modes for (Bi, n_modes); cached (read-only arrays): a sweep or a master that
+        instantiates the FMU again and again pays the eigenvalue search once."""
+        return _build(cls, float(Bi), int(n_modes))
+
+    @classmethod
+    def _compute(cls, Bi: float, n_modes: int) -> "ThermalModes":
         mu = eigenvalues(Bi, n_modes)
         lam = mu * mu
         norm = 0.5 * (1.0 + np.sin(2.0 * mu) / (2.0 * mu))
@@ -97,12 +104,19 @@ class ThermalModes:
         # smallest-first limits the cancellation in 1/Bi - sum.
         def tail(w):
             return float(1.0 / Bi - np.sum((static * w)[::-1]))
+        for arr in (mu, lam, c, w_p, w_face, w_center):
+            arr.flags.writeable = False  # shared by every user of the cache
         return cls(Bi, mu, lam, c, w_p, w_face, w_center,
                    tail(w_p), tail(w_face), tail(w_center))
 
     @property
     def n_modes(self) -> int:
         return self.mu.size
+
+
+@functools.lru_cache(maxsize=32)
+def _build(cls, Bi: float, n_modes: int) -> ThermalModes:
+    return cls._compute(Bi, n_modes)
 
 
 def phi_functions(z: np.ndarray, order: int = 3) -> list[np.ndarray]:
