@@ -17,6 +17,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 
@@ -48,6 +49,19 @@ def _module():
     return _compiled
 
 
+def _cache_bases() -> list[Path]:
+    """Where the compiled kernel may live: the XDG cache (~/.cache), else the temp folder (a host
+    run under a user without a writable home)."""
+    bases = []
+    try:
+        bases.append(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"))
+    except RuntimeError:  # no home directory at all
+        pass
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    bases.append(Path(tempfile.gettempdir()) / f"frogslider-{uid}")
+    return bases
+
+
 def _compile():
     """Load stepper_kernel's source from a stable per-user folder and jit its functions there
     (numba resolves a callee from the module's globals when the caller compiles, so every function
@@ -56,19 +70,21 @@ def _compile():
 
     source = (Path(__file__).with_name("stepper_kernel.py")).read_text()
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    folder = base / "frogslider" / f"kernel-{digest}"
     name = f"frogslider_stepper_kernel_{digest}"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / "frogslider_stepper_kernel.py"
-        if not path.is_file() or path.read_text() != source:
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(source)
-            os.replace(tmp, path)
-        cache = True
-    except OSError:  # no writable cache: compile in memory for this process
-        path, cache = Path(__file__).with_name("stepper_kernel.py"), False
+    path, cache = Path(__file__).with_name("stepper_kernel.py"), False
+    for base in _cache_bases():
+        folder = base / "frogslider" / f"kernel-{digest}"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            target = folder / "frogslider_stepper_kernel.py"
+            if not target.is_file() or target.read_text() != source:
+                tmp = target.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(source)
+                os.replace(tmp, target)
+            path, cache = target, True
+            break
+        except OSError:  # not writable: the next candidate; none: compile in memory (~10 s)
+            continue
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # numba's cache records the module by name

@@ -148,3 +148,26 @@ def test_advance_batch_rejects_bad_input_by_name_and_index():
     with pytest.raises(ValueError, match="unknown output"):
         s.advance_batch([0.1], 1.0, 1.0, which=("speed",))
     assert s.time == 0.0
+
+
+def test_kernel_cache_falls_back_to_the_temp_folder(tmp_path):
+    """A host without a writable home (XDG cache unusable) still caches the compiled stepper,
+    in the temp folder, and runs the same numbers."""
+    import json
+    import os
+    import subprocess
+    import sys
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("")
+    env = {**os.environ, "XDG_CACHE_HOME": str(blocker), "TMPDIR": str(tmp_path)}
+    code = ("import json; from frogslider_core import FrogSlider, kernel; "
+            "s = FrogSlider(); s.advance(3.0); "
+            "print(json.dumps([kernel.stepper() is not None, s.outputs()['p']]))")
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    compiled, p = json.loads(r.stdout.splitlines()[-1])
+    ref = FrogSlider()
+    ref.advance(3.0)
+    assert compiled and p == ref.outputs()["p"]
+    assert list(tmp_path.glob("frogslider-*/frogslider/kernel-*/frogslider_stepper_kernel.py"))
