@@ -357,34 +357,30 @@ def _advance_stuck(st, a, remaining, h_F, hT, xtol, prm, md, work):
     return 1
 
 
+def _scaled(v, d, den, ltol):
+    """One quantity's share of the step-doubling estimate: |d| / (2^order - 1), relative to
+    ltol (1 + |v|)."""
+    return abs(d) / den / (ltol * (1.0 + abs(v)))
+
+
 def _error(full_a, full_r, half_a, half_r, K, prm, md):
-    """slider._error (the scaled step-doubling estimate), for order 2K-1."""
+    """slider._error (the scaled step-doubling estimate), for order 2K-1: u and p at the step
+    end, and z, theta(1), theta(0) where they are outputs (rows 3, 4 of md weigh the modes)."""
     M = md.shape[1]
     ltol = prm[P_LTOL]
     den = 2.0 ** (2 * K - 1) - 1.0
-    worst = 0.0
-    # u and p at the step end
-    v = half_r[K]
-    worst = max(worst, abs(v - full_r[K]) / den / (ltol * (1.0 + abs(v))))
-    v = half_r[3 * K]
-    worst = max(worst, abs(v - full_r[3 * K]) / den / (ltol * (1.0 + abs(v))))
+    worst = max(_scaled(half_r[K], half_r[K] - full_r[K], den, ltol),
+                _scaled(half_r[3 * K], half_r[3 * K] - full_r[3 * K], den, ltol))
     if prm[P_WZ] != 0.0:
-        v = half_r[0]
-        worst = max(worst, abs(v - full_r[0]) / den / (ltol * (1.0 + abs(v))))
-    if prm[P_WTHETA] != 0.0:
-        v = 0.0
-        d = 0.0
-        for m in range(M):
-            v += md[3, m] * half_a[m]
-            d += md[3, m] * (half_a[m] - full_a[m])
-        worst = max(worst, abs(d) / den / (ltol * (1.0 + abs(v))))
-    if prm[P_WCENTER] != 0.0:
-        v = 0.0
-        d = 0.0
-        for m in range(M):
-            v += md[4, m] * half_a[m]
-            d += md[4, m] * (half_a[m] - full_a[m])
-        worst = max(worst, abs(d) / den / (ltol * (1.0 + abs(v))))
+        worst = max(worst, _scaled(half_r[0], half_r[0] - full_r[0], den, ltol))
+    for row, flag in ((3, P_WTHETA), (4, P_WCENTER)):
+        if prm[flag] != 0.0:
+            v = 0.0
+            d = 0.0
+            for m in range(M):
+                v += md[row, m] * half_a[m]
+                d += md[row, m] * (half_a[m] - full_a[m])
+            worst = max(worst, _scaled(v, d, den, ltol))
     return worst
 
 
@@ -676,4 +672,4 @@ def run_intervals(st, a, dts, hFs, hTs, record, rec_hF, out, prm, cR, A, L, fact
 
 JIT_FUNCTIONS = ("_newton_stribeck", "_phis", "_coefficients", "_solve", "_pressure", "_fric",
                  "_slip_direction", "_start_slip", "_stuck_a", "_stuck_p", "_advance_stuck",
-                 "_error", "_dense_min", "_advance_slip", "_run_one", "outputs", "run_intervals")
+                 "_scaled", "_error", "_dense_min", "_advance_slip", "_run_one", "outputs", "run_intervals")
