@@ -198,7 +198,7 @@ class FrogSlider:
             if s["stuck"] and holds_stick(m0_hF, self.F_static, p):
                 stuck, friction = True, m0_hF
             elif s["stuck"]:
-                stuck, friction = False, slip_direction(h_F, d) * self.F_static * p
+                stuck, friction = False, slip_direction(m0_hF, d) * self.F_static * p
             else:
                 stuck, friction = False, d * f * p
             out["friction"] = friction
@@ -214,10 +214,12 @@ class FrogSlider:
         if dt == 0.0:
             return
         if self._stepper() is not None:
-            if self._run_compiled(np.array([dt]), np.array([h_F]), np.array([h_T]),
-                                  _NO_RECORD, _NO_RECORD_HF, _NO_ROWS)[2] == 0:
+            code = self._run_compiled(np.array([dt]), np.array([h_F]), np.array([h_T]),
+                                      _NO_RECORD, _NO_RECORD_HF, _NO_ROWS)[2]
+            if code == 0:
                 return
-            # handed back (a flash, a cap, a runaway): the reference path below redoes it
+            self._raise_cap(code)
+            # handed back (a flash, a runaway): the reference path below redoes it
         s = dict(self._s)
         s["a"] = self._s["a"].copy()
         saved = (self.modes, self._col, self._kargs)
@@ -259,11 +261,15 @@ class FrogSlider:
         i = row = 0
         while i < n:
             if self._stepper() is not None:
-                done, wrote, _ = self._run_compiled(dt[i:], h_F[i:], h_T[i:], record[i:],
-                                                    h_F_out[i:], rows[row:])
+                done, wrote, code = self._run_compiled(dt[i:], h_F[i:], h_T[i:], record[i:],
+                                                       h_F_out[i:], rows[row:])
                 i, row = i + done, row + wrote
                 if i == n:
                     break
+                try:
+                    self._raise_cap(code)
+                except SolverError as e:
+                    raise SolverError(f"interval {i} (tau = {self.time!r}): {e}") from None
             try:  # the reference path: one interval (then the compiled loop again)
                 self.advance(dt[i], h_F[i], h_T[i])
             except (SolverError, ValueError) as e:
@@ -300,6 +306,18 @@ class FrogSlider:
                            np.full(C, np.nan), np.empty((C, K, M)), np.empty((C, K, M)),
                            np.empty((C, K, K)), np.empty((C, M, K)), np.zeros(1, dtype=np.int64))
         return self._kargs
+
+    def _raise_cap(self, code: int) -> None:
+        """A work cap hit in the compiled loop: the error at once (the reference path would
+        spend the same work again to reach it); the state is that before the interval."""
+        k = self._stepper()
+        if code == k.BAIL_EVENTS:
+            raise SolverError(f"more than max_events = {self.options.max_events} stick/slip events "
+                              f"in one advance from tau = {self.time!r} (Zeno-like chattering)")
+        if code == k.BAIL_STEPS:
+            raise SolverError(f"more than max_steps = {self.options.max_steps} internal steps in "
+                              f"one advance from tau = {self.time!r}: the problem is too stiff for "
+                              f"tol = {self.options.tol!r}, or raise max_steps")
 
     def _packed_state(self) -> np.ndarray:
         """The scalar state in stepper_kernel's layout (ST_* indices)."""
@@ -446,7 +464,7 @@ class FrogSlider:
     def _start_slip(self, s, h_F):
         s["trusted_inputs"] = None  # a new phase: estimate again
         s["stuck"] = False
-        s["direction"] = slip_direction(h_F, s["direction"])
+        s["direction"] = slip_direction(self.params.m0 * h_F, s["direction"])
         s["u"] = 0.0
 
     def _advance_slip(self, s, remaining, h_F, h_T, xtol):
@@ -538,7 +556,7 @@ class FrogSlider:
             if holds_stick(P.m0 * h_F, self.F_static, p):
                 s["stuck"] = True
             else:
-                s["direction"] = slip_direction(h_F, -s["direction"])
+                s["direction"] = slip_direction(P.m0 * h_F, -s["direction"])
         return event, n
 
     def _locate_stop(self, prob, a0, z0, u0, hi, start, sol, xtol):

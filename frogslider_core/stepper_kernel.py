@@ -269,16 +269,17 @@ def _fric(u, prm):
     return prm[P_FC] + prm[P_FS] * math.exp(-u / prm[P_VS]) + prm[P_FV] * u
 
 
-def _slip_direction(h_F, fallback):
-    if h_F != 0.0:
-        return math.copysign(1.0, h_F)
+def _slip_direction(drive, fallback):
+    """stickslip.slip_direction"""
+    if drive != 0.0:
+        return math.copysign(1.0, drive)
     return fallback
 
 
-def _start_slip(st, h_F):
+def _start_slip(st, m0_hF):
     st[ST_TRUST] = 0.0
     st[ST_STUCK] = 0.0
-    st[ST_DIR] = _slip_direction(h_F, st[ST_DIR])
+    st[ST_DIR] = _slip_direction(m0_hF, st[ST_DIR])
     st[ST_U] = 0.0
 
 
@@ -309,7 +310,7 @@ def _advance_stuck(st, a, remaining, h_F, hT, xtol, prm, md, work):
     Fs = prm[P_FSTATIC]
     p0 = _pressure(a, 0.0, hT, prm, md)
     if not abs(m0_hF) <= Fs * p0:
-        _start_slip(st, h_F)
+        _start_slip(st, m0_hF)
         return 1
     Kg = int(min(512, max(4, math.ceil(remaining / 0.005))))
     k = -1
@@ -353,7 +354,7 @@ def _advance_stuck(st, a, remaining, h_F, hT, xtol, prm, md, work):
     _stuck_a(a, hi, hT, prm, md, work)
     a[:] = work
     st[ST_T] += hi
-    _start_slip(st, h_F)
+    _start_slip(st, m0_hF)
     return 1
 
 
@@ -558,7 +559,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
         if abs(prm[P_M0] * h_F) <= prm[P_FSTATIC] * p:
             st[ST_STUCK] = 1.0
         else:
-            st[ST_DIR] = _slip_direction(h_F, -st[ST_DIR])
+            st[ST_DIR] = _slip_direction(prm[P_M0] * h_F, -st[ST_DIR])
     out2[0] = 1 if event else 0
     out2[1] = n
     return 0
@@ -627,7 +628,7 @@ def outputs(st, a, h_F, prm, md, out):
         out[O_FRICTION] = m0_hF
     elif stuck:
         out[O_STUCK] = 0.0
-        out[O_FRICTION] = _slip_direction(h_F, d) * Fs * p
+        out[O_FRICTION] = _slip_direction(m0_hF, d) * Fs * p
     else:
         out[O_STUCK] = 0.0
         out[O_FRICTION] = d * f * p

@@ -272,3 +272,22 @@ def test_friction_flash_refines_the_modes_and_matches_the_method_of_lines():
     s.advance(0.1, 1.0, 1.0)
     twin.advance(0.1, 1.0, 1.0)
     assert s.outputs() == twin.outputs()
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+def test_negative_m0_is_the_mirror_image(use_kernel):
+    """Only the drive m0 h_F enters (12) and the stick rules: m0 < 0 with h_F > 0 is the mirror of
+    m0 > 0 (zdot, z, friction change sign; p, theta do not). Before the slip direction followed
+    the drive, m0 < 0 broke away along h_F, against the force: a stop and a 'reversal' into the
+    same direction at every step, 1e5 events in tau 0.003 (found by the random kernel test)."""
+    a, b = FrogSlider(m0=-0.14), FrogSlider(m0=0.14)
+    a._col.use_kernel = b._col.use_kernel = use_kernel
+    for _ in range(100):
+        a.advance(0.1, 1.0, 1.0)
+        b.advance(0.1, 1.0, 1.0)
+        oa, ob = a.outputs(), b.outputs()
+        for k in ("zdot", "z", "friction"):
+            assert oa[k] == pytest.approx(-ob[k], rel=1e-12, abs=1e-12), k
+        for k in ("p", "theta", "stuck"):
+            assert oa[k] == pytest.approx(ob[k], rel=1e-12, abs=1e-12), k
+    assert a.get_state()["n_events"] == b.get_state()["n_events"] < 30

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated, kernel
 from frogslider_core.scene import Scene, simulate
@@ -57,6 +59,35 @@ def test_compiled_and_reference_paths_agree(name, tol):
     ga, gb = sa.get_state(), sb.get_state()
     assert (ga["n_steps"], ga["n_events"]) == (gb["n_steps"], gb["n_events"])
     assert ga["stuck"] == gb["stuck"] and ga["trusted_inputs"] == gb["trusted_inputs"]
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(Bi=st.floats(0.05, 50.0), gamma=st.floats(0.0, 30.0), eps1=st.floats(1.0, 3e4),
+       m0=st.floats(-0.5, 0.5), f_v=st.sampled_from([0.0, 0.02]),
+       dt=st.sampled_from([0.003, 0.05, 0.4]),
+       h_F=st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=4),
+       h_T=st.lists(st.floats(-1.0, 2.0), min_size=1, max_size=4))
+def test_compiled_and_reference_paths_agree_on_random_cases(Bi, gamma, eps1, m0, f_v, dt, h_F,
+                                                            h_T):
+    """Random parameters and input sequences (each held for 1/4 of the run): the two paths agree
+    far inside the tolerance. (Round-off can flip an accept/reject decision of the step-size
+    control, so the bound is the tolerance's scale, not round-off; a logic slip shows as O(1).)"""
+    n = int(math.ceil(2.0 / dt))
+    seq = [(h_F[min(len(h_F) - 1, 4 * k // n)], h_T[min(len(h_T) - 1, 4 * k // n)])
+           for k in range(n)]
+    kw = dict(Bi=Bi, gamma=gamma, eps1=eps1, m0=m0, f_v=f_v)
+    opts = {"tol": 1e-6, "p_max": 1e4}
+    sa, sb = FrogSlider(**kw, options=opts), FrogSlider(**kw, options=opts)
+    try:
+        a = loop(sa, True, seq, dt)
+    except SolverError as e:  # then the reference path must fail the same way
+        with pytest.raises(SolverError):
+            loop(sb, False, seq, dt)
+        return
+    b = loop(sb, False, seq, dt)
+    scale = 1.0 + np.max(np.abs(b), axis=0)
+    assert np.max(np.abs(a - b) / scale) < 1e-4
+    assert sa.modes.n_modes == sb.modes.n_modes
 
 
 def test_coulomb_law_compiled_and_tabulated_law_reference():
