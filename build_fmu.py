@@ -144,7 +144,9 @@ def finish_fmu(fmu: Path, scene_name: str | None) -> None:
     shim = compile_status_shim() if sys.platform.startswith("linux") else None
     inner = "binaries/linux64/FrogSlider.so"
     tmp = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+    # stored, not deflated: every fmpy run unzips the FMU anew, and inflating its 1.5 MB took
+    # 7.5 ms of a 35 ms run (stored: 1.9 ms); the FMU grows from 0.8 to 1.5 MB
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as dst:
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
