@@ -173,8 +173,8 @@ def held_intervals(grid: np.ndarray, hF: Input, hT: Input):
 def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> Result:
     """Run ``scene`` on the core; outputs on the grid 0, dt, ..., t_end (SPEC §9 names).
 
-    The held-input intervals go to ``FrogSlider.advance_batch``, in ~50 chunks when ``progress``
-    is given (``progress(k, n)`` after each, k output steps of n done).
+    The held-input intervals go to ``FrogSlider.advance_batch`` in chunks of up to 2000 output
+    steps, or ~50 chunks when ``progress`` is given (``progress(k, n)`` after each, k of n done).
     """
     slider = slider or scene.make_slider()
     hF, hT = Input("h_F", scene.h_F), Input("h_T", scene.h_T)
@@ -186,7 +186,8 @@ def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> R
     _, dt, h_F, h_T, record, h_F_out = held_intervals(grid, hF, hT)
     n = grid.size - 1
     ends = np.flatnonzero(record) + 1  # interval index just past grid point k (k = 1..n)
-    chunk = max(1, n // 50) if progress is not None else max(1, n)
+    # chunks: progress reports, and a Ctrl-C is seen between them (not inside compiled code)
+    chunk = max(1, n // 50) if progress is not None else min(max(1, n), 2000)
     for k0 in range(0, n, chunk):
         k1 = min(n, k0 + chunk)
         i0, i1 = (ends[k0 - 1] if k0 else 0), ends[k1 - 1]
