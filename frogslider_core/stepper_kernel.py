@@ -196,10 +196,12 @@ def _coefficients(h, cR, L, fact, md, tail_p, ck, cE, cWpE, cB, cCW, cnext):
     return s
 
 
-def _solve(h, a0, z0, u0, st0p, st0g, st0f, drive, hT, direction, prm, cR, A, L, fact, md,
-           ck, cE, cWpE, cB, cCW, cnext, a_end, res):
-    """One collocation step (collocation.solve_step + _finish) into a_end and res = (z_end,
-    U[0..K-1], G[...], P[...], F[...]). Returns 0, 1 (Newton failed), 2 (heat beyond the modes)."""
+def _solve(h, a0, z0, u0, g0, f0, drive, hT, direction, ctx, a_end, res):
+    """One collocation step (collocation.solve_step + _finish) from (a0, z0, u0), the initial
+    guess from the flux g0 and u' f0 at the start, into a_end and res = (z_end, U[0..K-1], G[...],
+    P[...], F[...]); ctx = the constants and the coefficient cache (see run_intervals).
+    Returns 0, 1 (Newton failed), 2 (heat beyond the modes)."""
+    prm, cR, A, L, fact, md, ck, cE, cWpE, cB, cCW, cnext = ctx
     K = cR.shape[0]
     M = md.shape[1]
     s = _coefficients(h, cR, L, fact, md, prm[P_TAILP], ck, cE, cWpE, cB, cCW, cnext)
@@ -213,8 +215,8 @@ def _solve(h, a0, z0, u0, st0p, st0g, st0f, drive, hT, direction, prm, cR, A, L,
     U = np.empty(K)
     G = np.empty(K)
     for j in range(K):
-        U[j] = u0 + cR[j] * h * st0f
-        G[j] = st0g
+        U[j] = u0 + cR[j] * h * f0
+        G[j] = g0
     eps1, gamma, Bi = prm[P_EPS1], prm[P_GAMMA], prm[P_BI]
     f_c, f_s, v_s, f_v = prm[P_FC], prm[P_FS], prm[P_VS], prm[P_FV]
     status = _newton_stribeck(P0, cB[s], hA, u0, eps1, gamma, Bi, hT, drive, f_c, f_s, v_s, f_v,
@@ -400,9 +402,9 @@ def _dense_min(u0, U, dense, K):
     return kb, best
 
 
-def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dense, samples,
-                  ck, cE, cWpE, cB, cCW, cnext, bufa, bufr, out2):
+def _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bufr, out2):
     """slider._advance_slip. out2 = (event, n solves counted as steps); returns a bail code."""
+    prm, cR, md = ctx[0], ctx[1], ctx[5]
     K = cR.shape[0]
     eps1, gamma, Bi = prm[P_EPS1], prm[P_GAMMA], prm[P_BI]
     d = st[ST_DIR]
@@ -424,8 +426,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
     err = 0.0
     while trusted:
         n += 1
-        r = _solve(h, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                   ck, cE, cWpE, cB, cCW, cnext, bufa[FULL], bufr[FULL])
+        r = _solve(h, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[FULL], bufr[FULL])
         if r == 2:
             return BAIL_HEAT
         if r == 0:
@@ -436,15 +437,12 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
         n += 1
         if n > 200:
             return BAIL_CONTROL
-        r = _solve(h, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                   ck, cE, cWpE, cB, cCW, cnext, bufa[FULL], bufr[FULL])
+        r = _solve(h, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[FULL], bufr[FULL])
         if r == 0:
-            r = _solve(0.5 * h, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                       ck, cE, cWpE, cB, cCW, cnext, bufa[MID], bufr[MID])
+            r = _solve(0.5 * h, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[MID], bufr[MID])
         if r == 0:
-            r = _solve(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][3 * K],
-                       bufr[MID][2 * K], bufr[MID][4 * K], drive, hT, d, prm, cR, A, L, fact,
-                       md, ck, cE, cWpE, cB, cCW, cnext, bufa[HALF], bufr[HALF])
+            r = _solve(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][2 * K],
+                       bufr[MID][4 * K], drive, hT, d, ctx, bufa[HALF], bufr[HALF])
         if r == 2:
             return BAIL_HEAT
         if r == 0:
@@ -477,8 +475,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
     failed = False
     if not event and vmin < 0.0:
         h_neg = h * samples[kmin]
-        r = _solve(h_neg, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                   ck, cE, cWpE, cB, cCW, cnext, bufa[SCR], bufr[SCR])
+        r = _solve(h_neg, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[SCR], bufr[SCR])
         if r == 2:
             return BAIL_HEAT
         if r == 1:
@@ -503,8 +500,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
         if not (lo < guess < hi):
             guess = 0.5 * (lo + hi)
         for _ in range(200):
-            r = _solve(guess, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                       ck, cE, cWpE, cB, cCW, cnext, bufa[SCR], bufr[SCR])
+            r = _solve(guess, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[SCR], bufr[SCR])
             if r == 2:
                 return BAIL_HEAT
             if r == 1:
@@ -523,8 +519,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
                 nxt = 0.5 * (lo + hi)
             if abs(nxt - guess) <= xtol:
                 nxt = min(hi, guess + xtol) if u > 0.0 else guess
-                r = _solve(nxt, a, z0, u0, sp, sg, sf, drive, hT, d, prm, cR, A, L, fact, md,
-                           ck, cE, cWpE, cB, cCW, cnext, bufa[SCR], bufr[SCR])
+                r = _solve(nxt, a, z0, u0, sg, sf, drive, hT, d, ctx, bufa[SCR], bufr[SCR])
                 if r == 2:
                     return BAIL_HEAT
                 if r == 1:
@@ -565,9 +560,9 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dens
     return 0
 
 
-def _run_one(st, a, dt, h_F, hT, prm, cR, A, L, fact, md, dense, samples, ck, cE, cWpE, cB, cCW,
-             cnext, bufa, bufr, work):
+def _run_one(st, a, dt, h_F, hT, ctx, dense, samples, bufa, bufr, work):
     """slider._run for one held-input interval; returns 0 or a bail code."""
+    prm, md = ctx[0], ctx[5]
     t_end = st[ST_T] + dt
     xtol = 8.0 * 2.220446049250313e-16 * max(1.0, abs(t_end))
     steps = 0
@@ -582,8 +577,8 @@ def _run_one(st, a, dt, h_F, hT, prm, cR, A, L, fact, md, dense, samples, ck, cE
             ev = _advance_stuck(st, a, remaining, h_F, hT, xtol, prm, md, work)
             steps += 1
         else:
-            r = _advance_slip(st, a, remaining, h_F, hT, xtol, prm, cR, A, L, fact, md, dense,
-                              samples, ck, cE, cWpE, cB, cCW, cnext, bufa, bufr, out2)
+            r = _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bufr,
+                              out2)
             if r != 0:
                 return r
             ev = out2[0]
@@ -650,13 +645,13 @@ def run_intervals(st, a, dts, hFs, hTs, record, rec_hF, out, prm, cR, A, L, fact
     work = np.empty(M)
     bufa = np.empty((4, M))
     bufr = np.empty((4, 1 + 4 * K))
+    ctx = (prm, cR, A, L, fact, md, ck, cE, cWpE, cB, cCW, cnext)  # what every solve needs
     row = 0
     for i in range(dts.shape[0]):
         ws[:] = st
         wa[:] = a
         if dts[i] > 0.0:
-            r = _run_one(ws, wa, dts[i], hFs[i], hTs[i], prm, cR, A, L, fact, md, dense, samples,
-                         ck, cE, cWpE, cB, cCW, cnext, bufa, bufr, work)
+            r = _run_one(ws, wa, dts[i], hFs[i], hTs[i], ctx, dense, samples, bufa, bufr, work)
             if r != 0:
                 return i, row, r
             ws[ST_HF] = hFs[i]
