@@ -6,7 +6,8 @@ Rules (Filippov/Coulomb with a static limit F_static = f(0+)):
   the slip starts *just past* the crossing (the bracket end where the condition already holds),
   so it does not retrigger;
 - a slip ends when the speed along the slip direction reaches 0 (bracket end just past the stop);
-  there the plate sticks if |m0 h_F| <= F_static p, else it goes on in the direction sign(m0 h_F).
+  there the plate sticks if |m0 h_F| <= F_static p, else it slips on in the direction sign(m0 h_F)
+  (a reversal when the drive has turned).
 Zeno guard: each ``advance`` counts events and stops with a clear error past ``max_events``.
 """
 from __future__ import annotations
