@@ -886,8 +886,12 @@ def analyse(R: dict, cfg: Config) -> None:
     gname = f"Chebyshev N={nb}"
     base = [r for r in _family(R, mol_family(m, "chebyshev", {"N": nb})) if r["value"] == rt]
     base = base[0] if base else None
-    core_ok = [r for r in _family(R, "core") if r.get("err", math.inf) <= 1e-6]
-    core_best = min(core_ok, key=lambda r: r["cpu"]) if core_ok else None
+    def cheapest(rows, level=1e-6):
+        """The cheapest run that reached ``level`` (both speed targets compare at 1e-6)."""
+        ok = [r for r in rows if r.get("err", math.inf) <= level]
+        return min(ok, key=lambda r: r["cpu"]) if ok else None
+
+    core_best = cheapest(_family(R, "core"))
     if base and core_best:
         ratio = base["cpu"] / core_best["cpu"]
         T.append(dict(name=f"core >= 50x faster than {m} on {gname} at rtol {rt:g}, "
@@ -899,23 +903,19 @@ def analyse(R: dict, cfg: Config) -> None:
     else:
         T.append(dict(name="core >= 50x faster than the baseline at <= 1e-6 error", ok=None,
                       detail="no core run reached 1e-6" if base else "baseline not run"))
-    fmu_rows = [r for r in _family(R, "FMU (fmpy, comm 0.05)")]
-    # as for the core: the cheapest FMU run at <= 1e-6 error
-    fmu_def = sorted([r for r in fmu_rows if r.get("err", math.inf) <= 1e-6],
-                     key=lambda r: r["cpu"]) or [r for r in fmu_rows if r["value"] == 1e-6]
-    if base and fmu_def:
-        f = fmu_def[0]
+    fmu_rows = _family(R, "FMU (fmpy, comm 0.05)")
+    # as for the core; when no FMU run reached 1e-6, the default tol's run is reported
+    f = cheapest(fmu_rows) or next((r for r in fmu_rows if r["value"] == 1e-6), None)
+    if base and f:
         ratio = base["cpu"] / f["cpu"]
+        cold = (f"; the process's first run {R['fmu_cold']['cpu']:.3g} s"
+                if R.get("fmu_cold") else "")
         T.append(dict(name=f"whole FMU run under fmpy (400 doSteps of 0.05) >= 25x faster than "
                            f"the baseline, at <= 1e-6 error",
                       ok=ratio >= 25, ratio=ratio,
                       detail=f"FMU tol {f['value']:g}: {f['cpu']:.3g} s (err {f['err']:.2g}, "
-                             f"incl. extract + instantiate; the process's first run "
-                             f"{R['fmu_cold']['cpu']:.3g} s) " if R.get("fmu_cold") else
-                             f"FMU tol {f['value']:g}: {f['cpu']:.3g} s (err {f['err']:.2g}, "
-                             f"incl. extract + instantiate)",
+                             f"incl. extract + instantiate{cold}); baseline {base['cpu']:.3g} s",
                       fmu=True))
-        T[-1]["detail"] = T[-1]["detail"].rstrip() + f"; baseline {base['cpu']:.3g} s"
     else:
         T.append(dict(name="whole FMU run >= 25x faster than the baseline", ok=None,
                       detail="FMU not run"))
