@@ -162,8 +162,7 @@ def output_grid(t_end: float, dt: float) -> np.ndarray:
 def held_intervals(grid: np.ndarray, hF: Input, hT: Input):
     """The output grid cut at the tables' breakpoints: (cuts, dt, h_F, h_T, record, h_F_out) for
     ``FrogSlider.advance_batch``; record marks the intervals that end on a grid point."""
-    inside = [t for inp in (hF, hT) if inp.fn is None for t in inp.times
-              if grid[0] < t < grid[-1]]
+    inside = hF.breakpoints(grid[0], grid[-1]) + hT.breakpoints(grid[0], grid[-1])
     cuts = np.union1d(grid, inside) if inside else grid
     ends = cuts[1:]
     return (cuts, np.diff(cuts), hF.at(cuts[:-1]), hT.at(cuts[:-1]), np.isin(ends, grid),
