@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from . import kernel
+from . import stepper_kernel as layout  # the compiled stepper's array layouts (ST_*, P_*)
 from .friction import Coulomb, FrictionLaw, Stribeck
 from .collocation import (CollocationFailure, ExpRadau, HeatBeyondResolution, SlipProblem,
                           solve_step)
@@ -172,8 +173,8 @@ class FrogSlider:
         compiled = self._stepper()
         if compiled is not None:  # the same arithmetic as advance_batch's recorded outputs
             row = np.empty(len(OUTPUTS))
-            if compiled.outputs(self._packed_state(), s["a"], h_F, self._kernel_args()[0],
-                                self._kernel_args()[5], row):
+            args = self._kernel_args()
+            if compiled.outputs(self._packed_state(), s["a"], h_F, args[0], args[5], row):
                 return {w: bool(row[i]) if w == "stuck" else float(row[i])
                         for i, w in enumerate(OUTPUTS) if w in which}
             # else the reference below raises the error (the tail closure failing)
@@ -213,8 +214,9 @@ class FrogSlider:
         h_T = check_finite("h_T", h_T)
         if dt == 0.0:
             return
-        if self._stepper() is not None:
-            code = self._run_compiled(np.array([dt]), np.array([h_F]), np.array([h_T]),
+        compiled = self._stepper()
+        if compiled is not None:
+            code = self._run_compiled(compiled, np.array([dt]), np.array([h_F]), np.array([h_T]),
                                       _NO_RECORD, _NO_RECORD_HF, _NO_ROWS)[2]
             if code == 0:
                 return
@@ -259,10 +261,11 @@ class FrogSlider:
             raise ValueError(f"unknown output(s) {unknown}; known: {list(OUTPUTS)}")
         rows = np.empty((int(record.sum()), len(OUTPUTS)))
         i = row = 0
+        compiled = self._stepper()
         while i < n:
-            if self._stepper() is not None:
-                done, wrote, code = self._run_compiled(dt[i:], h_F[i:], h_T[i:], record[i:],
-                                                       h_F_out[i:], rows[row:])
+            if compiled is not None:
+                done, wrote, code = self._run_compiled(compiled, dt[i:], h_F[i:], h_T[i:],
+                                                       record[i:], h_F_out[i:], rows[row:])
                 i, row = i + done, row + wrote
                 if i == n:
                     break
@@ -310,37 +313,40 @@ class FrogSlider:
     def _raise_cap(self, code: int) -> None:
         """A work cap hit in the compiled loop: the error at once (the reference path would
         spend the same work again to reach it); the state is that before the interval."""
-        k = self._stepper()
-        if code == k.BAIL_EVENTS:
+        if code == layout.BAIL_EVENTS:
             raise SolverError(f"more than max_events = {self.options.max_events} stick/slip events "
                               f"in one advance from tau = {self.time!r} (Zeno-like chattering)")
-        if code == k.BAIL_STEPS:
+        if code == layout.BAIL_STEPS:
             raise SolverError(f"more than max_steps = {self.options.max_steps} internal steps in "
                               f"one advance from tau = {self.time!r}: the problem is too stiff for "
                               f"tol = {self.options.tol!r}, or raise max_steps")
 
     def _packed_state(self) -> np.ndarray:
-        """The scalar state in stepper_kernel's layout (ST_* indices)."""
+        """The scalar state in stepper_kernel's layout (ST_* order)."""
         s = self._s
         ti = s["trusted_inputs"]
         return np.array([s["t"], s["z"], s["u"], s["direction"], s["stuck"], s["h_next"],
                          ti is not None, ti[0] if ti else 0.0, ti[1] if ti else 0.0,
                          s["n_steps"], s["n_events"], s["h_F"], s["h_T"]], dtype=float)
 
-    def _run_compiled(self, dt, h_F, h_T, record, h_F_out, rows):
+    def _run_compiled(self, compiled, dt, h_F, h_T, record, h_F_out, rows):
         """Run intervals through the compiled loop; commits the state of every interval done.
         Returns (intervals done, rows written, bail code: 0 = all done)."""
+        L = layout
         st, a = self._packed_state(), self._s["a"].copy()
-        prm = self._kernel_args()[0]
-        prm[9], prm[10] = self.options.tol * self._ltol_factor, self._h_max  # may be retuned
-        done, wrote, code = self._stepper().run_intervals(st, a, dt, h_F, h_T, record, h_F_out,
-                                                          rows, *self._kernel_args())
+        args = self._kernel_args()
+        prm = args[0]  # the step-size controller's knobs may be retuned after the build
+        prm[L.P_LTOL], prm[L.P_HMAX] = self.options.tol * self._ltol_factor, self._h_max
+        done, wrote, code = compiled.run_intervals(st, a, dt, h_F, h_T, record, h_F_out, rows,
+                                                   *args)
         if done:
-            self._s = {"t": float(st[0]), "a": a, "z": float(st[1]), "u": float(st[2]),
-                       "direction": float(st[3]), "stuck": bool(st[4]), "h_next": float(st[5]),
-                       "trusted_inputs": [float(st[7]), float(st[8])] if st[6] else None,
-                       "n_steps": int(st[9]), "n_events": int(st[10]),
-                       "h_F": float(st[11]), "h_T": float(st[12])}
+            self._s = {"t": float(st[L.ST_T]), "a": a, "z": float(st[L.ST_Z]),
+                       "u": float(st[L.ST_U]), "direction": float(st[L.ST_DIR]),
+                       "stuck": bool(st[L.ST_STUCK]), "h_next": float(st[L.ST_HNEXT]),
+                       "trusted_inputs": ([float(st[L.ST_THF]), float(st[L.ST_THT])]
+                                          if st[L.ST_TRUST] else None),
+                       "n_steps": int(st[L.ST_NSTEPS]), "n_events": int(st[L.ST_NEVENTS]),
+                       "h_F": float(st[L.ST_HF]), "h_T": float(st[L.ST_HT])}
         return int(done), int(wrote), int(code)
 
     def _set_modes(self, n: int) -> None:

@@ -24,10 +24,8 @@ import numpy as np
 
 ST_T, ST_Z, ST_U, ST_DIR, ST_STUCK, ST_HNEXT, ST_TRUST, ST_THF, ST_THT, ST_NSTEPS, ST_NEVENTS, \
     ST_HF, ST_HT = range(13)
-N_ST = 13
 (P_EPS1, P_GAMMA, P_BI, P_M0, P_FC, P_FS, P_VS, P_FV, P_FSTATIC, P_LTOL, P_HMAX, P_PMAX,
  P_MAXSTEPS, P_MAXEVENTS, P_WZ, P_WTHETA, P_WCENTER, P_TAILP, P_TAILFACE, P_TAILCENTER) = range(20)
-N_PRM = 20
 # outputs, in the order of parameters.OUTPUTS
 O_Z, O_ZDOT, O_P, O_THETA, O_CENTER, O_FRICTION, O_STUCK = range(7)
 
@@ -321,7 +319,7 @@ def _advance_stuck(st, a, remaining, h_F, hT, xtol, prm, md, work):
             k = i - 1
             break
     if k < 0:
-        _stuck_a(a, remaining * Kg / Kg, hT, prm, md, work)
+        _stuck_a(a, remaining * Kg / Kg, hT, prm, md, work)  # the grid's last point, as numpy
         a[:] = work
         st[ST_T] += remaining
         return 0
@@ -387,11 +385,13 @@ def _error(full_a, full_r, half_a, half_r, K, prm, md):
     return worst
 
 
-def _dense_min(u0, U, dense, K):
-    """argmin and min of the collocation polynomial of u on the dense samples."""
+def _dense_scan(u0, U, dense, K):
+    """The collocation polynomial of u on the dense samples: its argmin, its min and the first
+    sample below 0 (-1: none)."""
     S = dense.shape[0]
     best = np.inf
     kb = 0
+    kneg = -1
     for q in range(S):
         v = dense[q, 0] * u0
         for j in range(K):
@@ -399,7 +399,9 @@ def _dense_min(u0, U, dense, K):
         if v < best:
             best = v
             kb = q
-    return kb, best
+        if v < 0.0 and kneg < 0:
+            kneg = q
+    return kb, best, kneg
 
 
 def _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bufr, out2):
@@ -414,7 +416,8 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bu
     p0 = _pressure(a, gamma * f0 * u0, hT, prm, md)
     if p0 < 0.0:
         return BAIL_PRESSURE
-    sp, sg, sf = p0, Bi * hT + gamma * f0 * u0 * p0, eps1 * (drive - f0 * p0)
+    # the start's flux g and u' (the Newton's first guess in every solve of this step)
+    sg, sf = Bi * hT + gamma * f0 * u0 * p0, eps1 * (drive - f0 * p0)
     h = min(st[ST_HNEXT], remaining)
     expo = 1.0 / (2 * K)
     trusted = (h == remaining and 8.0 * h <= st[ST_HNEXT] and st[ST_TRUST] != 0.0
@@ -471,7 +474,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bu
     u1 = bufr[sol][K]
     event = u1 < 0.0
     h_neg = h
-    kmin, vmin = _dense_min(u0, bufr[FULL][1:1 + K], dense, K)
+    kmin, vmin, kneg = _dense_scan(u0, bufr[FULL][1:1 + K], dense, K)
     failed = False
     if not event and vmin < 0.0:
         h_neg = h * samples[kmin]
@@ -487,16 +490,7 @@ def _advance_slip(st, a, remaining, h_F, hT, xtol, ctx, dense, samples, bufa, bu
         # _locate_stop: first h* in (0, h_neg] with u = 0, Newton on the step length
         lo = 0.0
         hi = h_neg
-        kq = -1
-        S = dense.shape[0]
-        for q in range(S):
-            v = dense[q, 0] * u0
-            for j in range(K):
-                v += dense[q, 1 + j] * bufr[FULL][1 + j]
-            if v < 0.0:
-                kq = q
-                break
-        guess = hi * samples[kq] if kq >= 0 else 0.5 * hi
+        guess = hi * samples[kneg] if kneg >= 0 else 0.5 * hi  # first guess: the dense output
         if not (lo < guess < hi):
             guess = 0.5 * (lo + hi)
         for _ in range(200):
@@ -668,4 +662,4 @@ def run_intervals(st, a, dts, hFs, hTs, record, rec_hF, out, prm, cR, A, L, fact
 
 JIT_FUNCTIONS = ("_newton_stribeck", "_phis", "_coefficients", "_solve", "_pressure", "_fric",
                  "_slip_direction", "_start_slip", "_stuck_a", "_stuck_p", "_advance_stuck",
-                 "_scaled", "_error", "_dense_min", "_advance_slip", "_run_one", "outputs", "run_intervals")
+                 "_scaled", "_error", "_dense_scan", "_advance_slip", "_run_one", "outputs", "run_intervals")
