@@ -144,8 +144,8 @@ def finish_fmu(fmu: Path, scene_name: str | None) -> None:
     shim = compile_status_shim() if sys.platform.startswith("linux") else None
     inner = "binaries/linux64/FrogSlider.so"
     tmp = fmu.with_suffix(".tmp")
-    # stored, not deflated: every fmpy run unzips the FMU anew, and inflating its 1.5 MB took
-    # 7.5 ms of a 35 ms run (stored: 1.9 ms); the FMU grows from 0.8 to 1.5 MB
+    # stored, not deflated: every fmpy run unzips the FMU anew, and inflating it took 7.5 ms of
+    # a 35 ms run (stored: 1.9 ms); the FMU grows from 0.8 to 1.3 MB
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as dst:
         for item in src.infolist():
             data = src.read(item.filename)
@@ -174,7 +174,7 @@ def build(out: Path = HERE / "dist", scene_path: Path | None = None) -> Path:
             shutil.copy2(HERE / "frogslider_core" / f"{name}.py", pkg / f"{name}.py")
         check_runtime_closed(tmp)
         (tmp / "requirements.txt").write_text(
-            "numpy>=1.24\nscipy>=1.10\n# optional, the compiled stepper (~10x faster): numba\n")
+            "numpy>=1.24\nscipy>=1.10\n# optional, the compiled stepper (~27x faster at tol 1e-6): numba\n")
         extra = [tmp / "frogslider_core", tmp / "requirements.txt"]
         if scene_path is not None:
             sys.path.insert(0, str(HERE))
