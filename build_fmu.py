@@ -30,23 +30,19 @@ FIGURES = ["paper_eps800.png", "fig2_stationary.png", "fig3_time_histories.png",
            "stability_map.png", "bifurcation.png"]
 
 
-# The modules the FMU runs (the adapter imports frogslider_core; kernel.py loads stepper_kernel.py
-# by path); the analysis, benchmark and CLI modules stay out of the FMU.
-RUNTIME_MODULES = ["__init__", "collocation", "friction", "kernel", "parameters", "slider",
-                   "stepper_kernel", "stickslip", "thermal_modes", "validation"]
+# What the FMU carries of frogslider_core: the package's __init__ and the model/ and solver/
+# subpackages, copied whole (the analysis, baselines, tools and CLI stay out of the FMU).
+RUNTIME_PARTS = ["__init__.py", "model", "solver"]
 
 
-def check_runtime_closed(folder: Path) -> None:
-    """The packed subset imports on its own (a new import in the core must join RUNTIME_MODULES)."""
-    probe = ("import sys; sys.path.insert(0, sys.argv[1]); import frogslider_core, "
-             "frogslider_core.kernel as k; mods = [m for m in sys.modules "
-             "if m.startswith('frogslider_core.')]; "
-             "assert all(m.split('.')[-1] in sys.argv[2].split(',') for m in mods), mods")
-    r = subprocess.run([sys.executable, "-c", probe, str(folder), ",".join(RUNTIME_MODULES)],
-                       capture_output=True, text=True, cwd=folder)
-    if r.returncode:
-        raise SystemExit(f"build_fmu.py: the FMU's frogslider_core subset does not import on its "
-                         f"own (add the module to RUNTIME_MODULES):\n{r.stderr}")
+def copy_runtime(dest: Path) -> None:
+    src = HERE / "frogslider_core"
+    for part in RUNTIME_PARTS:
+        if (src / part).is_dir():
+            shutil.copytree(src / part, dest / part,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.dll"))
+        else:
+            shutil.copy2(src / part, dest / part)
 
 
 def fix_model_structure(xml_bytes: bytes) -> bytes:
@@ -170,9 +166,7 @@ def build(out: Path = HERE / "dist", scene_path: Path | None = None) -> Path:
         tmp = Path(tmpd)
         pkg = tmp / "frogslider_core"
         pkg.mkdir()
-        for name in RUNTIME_MODULES:  # the stepping core only: less to unpack at every run
-            shutil.copy2(HERE / "frogslider_core" / f"{name}.py", pkg / f"{name}.py")
-        check_runtime_closed(tmp)
+        copy_runtime(pkg)
         (tmp / "requirements.txt").write_text(
             "numpy>=1.24\nscipy>=1.10\n# optional, the compiled stepper (~27x faster at tol 1e-6): numba\n")
         extra = [tmp / "frogslider_core", tmp / "requirements.txt"]

@@ -17,10 +17,11 @@ from typing import Callable
 
 import numpy as np
 
-from .friction import make_law
-from .parameters import Parameters, SolverOptions
-from .slider import OUTPUTS, FrogSlider
-from .validation import check_finite, check_positive
+from .model.friction import make_law
+from .model.parameters import OUTPUTS, Parameters
+from .model.validation import check_finite, check_positive
+from .solver.options import SolverOptions
+from .solver.stepper import FrogSlider
 
 
 class Input:

@@ -3,7 +3,7 @@ Chebyshev collocation in x, scipy Radau in time, its own stick-slip events; no s
 import numpy as np
 import pytest
 
-from frogslider_core.reference_mol import simulate_mol
+from frogslider_core.baselines.mol import simulate_mol
 from frogslider_core.scene import Scene, simulate
 
 SIGNALS = ("zdot", "p", "theta", "theta_center", "z", "friction")

@@ -8,13 +8,13 @@ import pytest
 from hypothesis import example, given, settings, strategies as st
 from scipy.optimize import brentq, minimize_scalar
 
-from frogslider_core import analysis_cli
-from frogslider_core.friction import Coulomb, Stribeck
-from frogslider_core.scales import STEEL, scales
-from frogslider_core.stability import (count_unstable_roots, critical_eps, stability_map,
+from frogslider_core.cli import analysis
+from frogslider_core.model.friction import Coulomb, Stribeck
+from frogslider_core.model.scales import STEEL, scales
+from frogslider_core.analysis.stability import (count_unstable_roots, critical_eps, stability_map,
                                        transfer_H)
-from frogslider_core.stationary import residual, stationary_roots, stationary_state
-from frogslider_core.thermal_modes import eigenvalues
+from frogslider_core.analysis.stationary import residual, stationary_roots, stationary_state
+from frogslider_core.model.thermal_modes import eigenvalues
 
 GAMMA = 1.87
 FIG2 = [(0.14, 20.0), (0.1, 20.0), (0.1, 5.0), (0.14, 5.0)]
@@ -201,7 +201,7 @@ def test_stability_map_rows():
 
 def run_cli(argv, capsys):
     parser = argparse.ArgumentParser(prog="frogslider")
-    analysis_cli.register(parser.add_subparsers(dest="command"))
+    analysis.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(argv)
     code = args.func(args)
     out, err = capsys.readouterr()

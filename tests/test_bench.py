@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from frogslider_core import bench
-from frogslider_core.reference_mol import simulate_mol
-from frogslider_core.thermal_modes import G_p, G_theta
-from frogslider_core.volterra import _Kernel, simulate_volterra
+from frogslider_core.tools import bench
+from frogslider_core.baselines.mol import simulate_mol
+from frogslider_core.model.thermal_modes import G_p, G_theta
+from frogslider_core.baselines.volterra import _Kernel, simulate_volterra
 
 
 def test_pure_heating_is_the_step_response():
@@ -20,7 +20,7 @@ def test_pure_heating_is_the_step_response():
 
 def test_product_weights_integrate_linear_heat_exactly():
     """Cell weights: a constant Q gives G(tau_n); a linear Q gives int_0^tau G(s) ds."""
-    from frogslider_core.thermal_modes import eigenvalues
+    from frogslider_core.model.thermal_modes import eigenvalues
     Bi, h, N = 5.0, 0.05, 40
     mu = eigenvalues(Bi, 20000)
     lam = mu * mu
@@ -57,7 +57,7 @@ def test_volterra_converges_on_a_short_stick_slip_scene():
 def test_bench_registers_in_the_cli():
     from frogslider_core.cli import build_parser
     args = build_parser().parse_args(["bench", "--quick", "--out", "x"])
-    assert args.func is bench.cmd_bench and args.quick and args.out == "x"
+    assert args.command == "bench" and args.quick and args.out == "x"
 
 
 def test_bench_smoke_writes_the_report(tmp_path):

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
-from frogslider_core import doctor
+from frogslider_core.tools import doctor
 
 HERE = Path(__file__).resolve().parent / "c_host"
 RUNS = 100

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from frogslider_core import doctor
+import frogslider_core
+from frogslider_core.tools import doctor
 from frogslider_core.cli import main
 
 
@@ -36,7 +37,7 @@ def test_doctor_passes_on_the_built_fmu(fmu_path, capsys):
     if sysconfig.get_config_var("Py_ENABLE_SHARED"):
         assert f"LD_PRELOAD={lib}" in out
     assert "links no libpython" in out and "Python C-API symbols" in out
-    assert "frogslider_core 0.1.0" in out and "(from the FMU's resources)" in out
+    assert f"frogslider_core {frogslider_core.__version__}" in out and "(from the FMU's resources)" in out
     assert "numpy>=1.24:" in out and "scipy>=1.10:" in out
     assert "smoke test (fmpy)" in out and "zdot = " in out
 

@@ -1,4 +1,4 @@
-"""Extreme cases of issue 5 (frogslider_core.extremes) through the core and through the FMU.
+"""Extreme cases of issue 5 (frogslider_core.tools.extremes) through the core and through the FMU.
 
 Every case runs under a wall-clock guard (SIGALRM) and the core's own work caps, so a hang is a
 failure, not a stuck CI job. Cases that fail today are marked xfail(strict=True) with the minimal
@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from frogslider_core import FrogSlider, SolverError
-from frogslider_core import extremes as X
-from frogslider_core.stationary import stationary_roots
+from frogslider_core.tools import extremes as X
+from frogslider_core.analysis.stationary import stationary_roots
 
 # ------------------------------------------------------------------ known failures
 # Found by this suite and fixed in the core by bb39160 (kept as regression cases): gamma_1e6,

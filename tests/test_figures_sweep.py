@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from frogslider_core import cli
-from frogslider_core.figures import (case4_threshold, plot_bifurcation, plot_fig2,
+from frogslider_core.analysis.figures import (case4_threshold, plot_bifurcation, plot_fig2,
                                      plot_stability_map, summarize_bifurcation)
-from frogslider_core.slider import FrogSlider
-from frogslider_core.stability import characteristic, critical_eps
-from frogslider_core.stationary import stationary_roots, stationary_state
-from frogslider_core.sweep import (attractor_extrema, load_csv, run_sweep, stationary_start,
+from frogslider_core.solver.stepper import FrogSlider
+from frogslider_core.analysis.stability import characteristic, critical_eps
+from frogslider_core.analysis.stationary import stationary_roots, stationary_state
+from frogslider_core.analysis.sweep import (attractor_extrema, load_csv, run_sweep, stationary_start,
                                    sweep_client, write_csv)
 
 CASE4 = dict(m0=0.14, Bi=5.0, gamma=1.87)

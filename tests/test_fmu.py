@@ -87,7 +87,12 @@ def test_model_description_is_clean(fmu_path):
         assert deps[n] == []
     assert {u.variable.name for u in md.initialUnknowns} == set(OUTPUTS)
     with zipfile.ZipFile(fmu_path) as z:
-        assert "resources/frogslider_core/slider.py" in z.namelist()
+        names = z.namelist()
+    # the FMU carries the model and the solver, not the analysis, baselines or tools
+    assert "resources/frogslider_core/solver/stepper.py" in names
+    assert "resources/frogslider_core/model/thermal_modes.py" in names
+    assert not any(n.startswith(tuple(f"resources/frogslider_core/{d}/" for d in
+                                      ("analysis", "baselines", "tools", "cli"))) for n in names)
 
 
 @pytest.mark.parametrize("eps1", [400.0, 800.0])

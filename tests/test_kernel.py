@@ -12,7 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated, kernel
+from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated
+
+from frogslider_core.solver import kernel
 from frogslider_core.scene import Scene, simulate
 
 pytestmark = pytest.mark.skipif(kernel.stepper() is None,
@@ -191,7 +193,7 @@ def test_kernel_cache_falls_back_to_the_temp_folder(tmp_path):
     blocker = tmp_path / "not_a_dir"
     blocker.write_text("")
     env = {**os.environ, "XDG_CACHE_HOME": str(blocker), "TMPDIR": str(tmp_path)}
-    code = ("import json; from frogslider_core import FrogSlider, kernel; "
+    code = ("import json; from frogslider_core import FrogSlider; from frogslider_core.solver import kernel; "
             "s = FrogSlider(); s.advance(3.0); "
             "print(json.dumps([kernel.stepper() is not None, s.outputs()['p']]))")
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,

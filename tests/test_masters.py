@@ -361,7 +361,7 @@ def test_ecos_in_process(fmu_path, gen_fmu, jacobi_ref):
 def embedded_python_env() -> dict:
     """What a non-Python process needs to run the FMU with this interpreter's numpy and scipy:
     LD_PRELOAD of its libpython, PYTHONHOME and PYTHONPATH (as `frogslider doctor` prints)."""
-    from frogslider_core.doctor import embedded_environment
+    from frogslider_core.tools.doctor import embedded_environment
 
     env = embedded_environment()
     if env is None:

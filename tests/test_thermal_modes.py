@@ -4,7 +4,7 @@ import pytest
 from scipy.optimize import brentq
 
 from frogslider_core import FrogSlider
-from frogslider_core.thermal_modes import G_p, ThermalModes, eigenvalues, phi_functions
+from frogslider_core.model.thermal_modes import G_p, ThermalModes, eigenvalues, phi_functions
 
 
 def roots_brentq(Bi, n):

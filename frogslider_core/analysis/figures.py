@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .friction import Stribeck
+from ..model.friction import Stribeck
 from .plotting import plt
-from .scene import Scene, simulate
+from ..scene import Scene, simulate
 from .stability import critical_eps
 from .stationary import stationary_roots
 from .sweep import attractor_extrema, load_csv, run_sweep, stability_rows, sweep_client
@@ -259,15 +259,3 @@ def cmd_figures(args) -> int:
           f"from eps1 in ({info['last_without_stick']}, {info['stick_onset']}]")
     print(f"figures: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return 0
-
-
-def register(sub) -> None:
-    p = sub.add_parser("figures", help="the paper's Figs. 2-3, the stability map and the "
-                       "bifurcation diagram (PNG + CSV)")
-    p.add_argument("--out", default="out/figures", help="output folder (default out/figures)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask scheduler address (default: a local cluster, 2 processes)")
-    p.add_argument("--from-csv", action="store_true",
-                   help="redraw from OUT/stability_map.csv and OUT/bifurcation.csv")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=cmd_figures)

@@ -35,7 +35,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 OK, WARN, FAIL = "ok", "warn", "FAIL"
-PYTHON_ENV = "FROGSLIDER_DOCTOR_PYTHON"
+from ..cli.doctor import PYTHON_ENV  # noqa: E402  (one name for the variable)
 SUBPROCESS_TIMEOUT = 120
 
 
@@ -474,18 +474,3 @@ def cmd_doctor(args) -> int:
     checks = run_doctor(fmu, python=args.python, smoke=not args.no_smoke)
     print(format_checks(fmu, checks))
     return 1 if any(c.status == FAIL for c in checks) else 0
-
-
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "doctor", help="check what a host needs to run the FMU (Python, LD_PRELOAD, imports)",
-        description="What a host needs to run the FrogSlider FMU, as a checklist: the Python it "
-                    "will embed, the LD_PRELOAD line a non-Python host needs, whether the FMU's "
-                    "imports and requirements resolve, and an fmpy smoke test. Exit status 0 "
-                    "when no check failed, 1 otherwise.")
-    p.add_argument("fmu", nargs="?", metavar="FMU", help="the FMU (default dist/FrogSlider.fmu)")
-    p.add_argument("--python", metavar="EXE",
-                   help=f"the Python interpreter whose environment the FMU will use (default "
-                        f"${PYTHON_ENV}, else the one running this command)")
-    p.add_argument("--no-smoke", action="store_true", help="skip the fmpy smoke test")
-    p.set_defaults(func=cmd_doctor)

@@ -21,8 +21,8 @@ import numpy as np
 from numpy.polynomial import legendre as leg
 
 from . import kernel
-from .friction import Stribeck
-from .thermal_modes import ThermalModes, phi_functions
+from ..model.friction import Stribeck
+from ..model.thermal_modes import ThermalModes, phi_functions
 
 
 def radau_iia(K: int):

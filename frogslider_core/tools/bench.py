@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import Scene, output_grid, simulate
+from ..scene import Scene, output_grid, simulate
 
 SIGNALS = ("zdot", "p", "theta")
 ROOT = Path(__file__).resolve().parent.parent
@@ -282,7 +282,7 @@ class _Instrument:
     the FMU's core is this module's class. What a doStep costs beyond it is the overhead."""
 
     def __init__(self):
-        from .slider import FrogSlider
+        from ..solver.stepper import FrogSlider
         self.cls = FrogSlider
         self.orig = {name: getattr(FrogSlider, name) for name in ("advance", "outputs")}
         self.inside = 0.0
@@ -638,8 +638,8 @@ def profile_core(scene: Scene, out_dir: Path) -> dict:
 # ------------------------------------------------------------------------------ the run
 def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
     """Run the benchmark described by ``cfg``; write the report files into ``out_dir``."""
-    from . import reference_mol
-    from .volterra import simulate_volterra
+    from ..baselines import mol
+    from ..baselines.volterra import simulate_volterra
     cfg = cfg or Config.full()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -675,7 +675,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
     kw = dict(cfg.ref_mol)
     log(f"cross-check: reference_mol {kw}")
     (mol_ref, mol_cpu, mol_wall, _) = timed(
-        lambda: reference_mol.simulate_mol(pdict, grid, h_F=scene.h_F, h_T=scene.h_T, **kw), 1, 0)
+        lambda: mol.simulate_mol(pdict, grid, h_F=scene.h_F, h_T=scene.h_T, **kw), 1, 0)
     cross = rel_errors(mol_ref, ref, mask)
     R["reference"] = dict(tol=cfg.ref_tol, n_modes=ref_res.stats.get("n_modes"),
                           n_steps=ref_res.stats.get("n_steps"), cpu=ref_cpu, wall=ref_wall,
@@ -772,7 +772,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         for method in cfg.mol_methods:
             for rtol in cfg.mol_rtols:
                 measure(mol_family(method, scheme, grid_kw), "rtol", rtol,
-                        lambda: reference_mol.simulate_mol(
+                        lambda: mol.simulate_mol(
                             pdict, grid, h_F=scene.h_F, h_T=scene.h_T, method=method,
                             scheme=scheme, rtol=rtol, atol=rtol * cfg.mol_atol_factor, **grid_kw),
                         lambda r: r, lambda r: {"nfev": r.get("nfev")})
@@ -793,7 +793,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         if cfg.tau_end_mol:
             m, nb, tol_ = cfg.baseline
             g = output_grid(T, scene.dt)
-            _, row["mol"], _, _ = timed(lambda: reference_mol.simulate_mol(
+            _, row["mol"], _, _ = timed(lambda: mol.simulate_mol(
                 pdict, g, method=m, scheme="chebyshev", N=nb, rtol=tol_,
                 atol=tol_ * cfg.mol_atol_factor), 1, 0)
         NV = int(round(cfg.tau_end_volterra_per_tau * T))
@@ -820,8 +820,8 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
 
 
 def _kernel_state() -> str:
-    """Which path the core runs (frogslider_core.kernel: the optional numba stepper)."""
-    from . import kernel
+    """Which path the core runs (frogslider_core.solver.kernel: the optional numba stepper)."""
+    from ..solver import kernel
     return ("compiled stepper (numba)" if kernel.stepper() is not None else "numpy path") + \
         f" (FROGSLIDER_NUMBA={os.environ.get('FROGSLIDER_NUMBA', 'unset')})"
 
@@ -1196,7 +1196,7 @@ def _style(fam):
 
 
 def plot_work_precision(R: dict, path: Path) -> None:
-    from .plotting import plt
+    from ..analysis.plotting import plt
     fig, ax = plt.subplots(figsize=(9, 6.5))
     floor = R["reference"]["cross"]["err"]
     for fam in dict.fromkeys(r["family"] for r in R["rows"]):
@@ -1226,7 +1226,7 @@ def plot_work_precision(R: dict, path: Path) -> None:
 
 
 def plot_scaling(R: dict, path: Path) -> None:
-    from .plotting import plt
+    from ..analysis.plotting import plt
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     ax = axes[0]
     for fam in dict.fromkeys(r["family"] for r in R["rows"]):
@@ -1310,17 +1310,3 @@ def cmd_bench(args) -> int:
     out = Path(args.out)
     print(f"\nwrote {out / 'bench.md'}\nwrote {out / 'work_precision.png'}")
     return 0
-
-
-def register(subparsers) -> None:
-    """Add ``frogslider bench``."""
-    p = subparsers.add_parser(
-        "bench", help="work-precision benchmark: core vs FMU, solve_ivp and Volterra baselines",
-        description="Work-precision benchmark of the core against the FMU, scipy solve_ivp on "
-                    "the method of lines and the Volterra product quadrature (issue 4); writes "
-                    "DIR/bench.md and DIR/work_precision.png.")
-    p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
-    p.add_argument("--quick", action="store_true", help="a fast smoke run (~1 min)")
-    p.add_argument("--no-fmu", action="store_true", help="skip the FMU part (no build)")
-    p.add_argument("--silent", action="store_true", help="no progress on stderr")
-    p.set_defaults(func=cmd_bench)

@@ -38,8 +38,8 @@ import math
 
 import numpy as np
 
-from .parameters import Parameters
-from .thermal_modes import eigenvalues
+from ..model.parameters import Parameters
+from ..model.thermal_modes import eigenvalues
 
 _ALL_MODES = 20000    # modes summed for the first cell (slowly converging near s = 0)
 _EXP_CUT = 60.0       # modes with mu^2 h > this contribute < e^-60 beyond the first cell

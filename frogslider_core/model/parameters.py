@@ -50,35 +50,3 @@ class Parameters:
 
 
 OUTPUTS = ("z", "zdot", "p", "theta", "theta_center", "friction", "stuck")  # SPEC §9
-
-
-@dataclass(frozen=True)
-class SolverOptions:
-    """tol: target accuracy of the outputs relative to their scale; n_modes: None = from tol;
-    p_max: pressure above which the run stops as a thermal runaway (SPEC §5, nu >= 1);
-    max_steps: cap on internal steps in one ``advance`` (a clear error instead of a hang);
-    max_events: cap on stick/slip events in one ``advance`` (Zeno guard);
-    outputs: the outputs anyone will read — the mode count and the error control serve only
-    these (a lean scene that asks for zdot and p needs a few dozen modes, not hundreds)."""
-
-    tol: float = 1e-6
-    n_modes: int | None = None
-    p_max: float = 1e6
-    max_steps: int = 1_000_000
-    max_events: int = 100_000
-    outputs: tuple = OUTPUTS
-
-    def __post_init__(self):
-        unknown = [o for o in self.outputs if o not in OUTPUTS]
-        if unknown or not self.outputs:
-            raise ValueError(f"outputs must be a non-empty subset of {list(OUTPUTS)}, got "
-                             f"{list(self.outputs)!r}")
-        object.__setattr__(self, "outputs", tuple(self.outputs))
-        tol = check_positive("tol", self.tol)
-        if not 1e-13 <= tol <= 1e-2:
-            raise ValueError(f"tol must be in [1e-13, 1e-2], got tol = {tol!r}")
-        if self.n_modes is not None and not (isinstance(self.n_modes, int) and 1 <= self.n_modes <= 20000):
-            raise ValueError(f"n_modes must be an integer in [1, 20000], got n_modes = {self.n_modes!r}")
-        check_positive("p_max", self.p_max)
-        if int(self.max_steps) < 1 or int(self.max_events) < 1:
-            raise ValueError("max_steps and max_events must be >= 1")

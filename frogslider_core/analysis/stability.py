@@ -25,9 +25,9 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .friction import make_law
+from ..model.friction import make_law
 from .stationary import stationary_roots
-from .validation import check_finite, check_nonnegative, check_positive
+from ..model.validation import check_finite, check_nonnegative, check_positive
 
 
 def transfer_H(s, Bi: float):

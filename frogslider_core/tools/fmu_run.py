@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import Input, Result, Scene, held_intervals, output_grid
+from ..scene import Input, Result, Scene, held_intervals, output_grid
 
 
 def default_fmu_path() -> Path:

@@ -18,13 +18,14 @@ import numpy as np
 
 from . import kernel
 from . import stepper_kernel as layout  # the compiled stepper's array layouts (ST_*, P_*)
-from .friction import Coulomb, FrictionLaw, Stribeck
+from ..model.friction import Coulomb, FrictionLaw, Stribeck
 from .collocation import (CollocationFailure, ExpRadau, HeatBeyondResolution, SlipProblem,
                           solve_step)
-from .parameters import OUTPUTS, Parameters, SolverOptions
-from .stickslip import holds_stick, slip_direction
-from .thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
-from .validation import check_finite, check_nonnegative
+from ..model.parameters import OUTPUTS, Parameters
+from .options import SolverOptions
+from ..model.stickslip import holds_stick, slip_direction
+from ..model.thermal_modes import ThermalModes, modes_for_tolerance, phi_functions
+from ..model.validation import check_finite, check_nonnegative
 
 STATE_VERSION = 1
 

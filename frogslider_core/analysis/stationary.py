@@ -20,8 +20,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from .friction import make_law
-from .validation import check_finite, check_nonnegative, check_positive
+from ..model.friction import make_law
+from ..model.validation import check_finite, check_nonnegative, check_positive
 
 
 def stationary_state(v: float, Bi: float, gamma: float, law=None) -> dict:

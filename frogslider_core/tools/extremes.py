@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .friction import make_law
-from .parameters import Parameters
-from .slider import FrogSlider, SolverError
+from ..model.friction import make_law
+from ..model.parameters import Parameters
+from ..solver.stepper import FrogSlider, SolverError
 
 SIGNALS = ("z", "zdot", "p", "theta", "theta_center")
 # Simpson on 512 graded sub-steps leaves ~1e-5 at the kinks of Q (stick/slip) in a window of 1
@@ -621,7 +621,7 @@ def comm_step_difference(case: Case, t_end: float = 20.0, coarse: float = 10.0,
     return out
 
 
-def _cmd_extremes(args) -> int:
+def cmd_extremes(args) -> int:
     import sys
     cases = CASES
     if args.case:
@@ -642,12 +642,3 @@ def _cmd_extremes(args) -> int:
     print(text)
     print(f"wrote {path}")
     return 0
-
-
-def register(subparsers) -> None:
-    """Add ``frogslider extremes [--out DIR] [--quick] [--case NAME ...]``."""
-    p = subparsers.add_parser("extremes", help="run the extreme cases of issue 5, write a report")
-    p.add_argument("--out", default="out", help="output folder for extremes.md (default out/)")
-    p.add_argument("--quick", action="store_true", help="shorter long runs")
-    p.add_argument("--case", action="append", help="run only this case (repeatable)")
-    p.set_defaults(func=_cmd_extremes)

@@ -11,10 +11,8 @@ import json
 import math
 import sys
 
-from .friction import Coulomb, Stribeck
-from .scales import STEEL, scales
-from .stability import count_unstable_roots, critical_eps
-from .stationary import stationary_roots
+from ..model.scales import STEEL  # plain numbers: the parser's defaults
+# numpy/scipy (friction laws, roots, eigenvalues) are imported when a command runs
 
 
 def _clean(x):
@@ -48,6 +46,7 @@ def _table(rows: list[dict], cols: list[str]) -> str:
 
 
 def _law(args):
+    from ..model.friction import Coulomb, Stribeck
     if args.law == "coulomb":
         extra = [n for n in ("f_s", "v_s", "f_v") if getattr(args, n) is not None]
         if extra:
@@ -74,6 +73,7 @@ def _emit(args, payload: dict, text: str) -> int:
 
 @_guarded
 def _cmd_scales(args) -> int:
+    from ..model.scales import scales
     out = scales(args.E, args.nu, args.lam, args.a, args.alpha, args.L, args.T0,
                  alpha_T=args.alpha_T, m=args.m, F_star=args.F_star)
     units = {"t_star": "s", "v_star": "m/s", "P_star": "Pa"}
@@ -83,6 +83,7 @@ def _cmd_scales(args) -> int:
 
 @_guarded
 def _cmd_stationary(args) -> int:
+    from ..analysis.stationary import stationary_roots
     roots = stationary_roots(args.m0, args.Bi, args.gamma, _law(args), v_max=args.v_max)
     text = (_table(roots, ["v_st", "p_st", "nu", "runaway", "tangent"]) if roots else
             f"no stationary root of (16) on (0, {args.v_max:g}]")
@@ -91,6 +92,8 @@ def _cmd_stationary(args) -> int:
 
 @_guarded
 def _cmd_stability(args) -> int:
+    from ..analysis.stability import count_unstable_roots, critical_eps
+    from ..analysis.stationary import stationary_roots
     law = _law(args)
     rows = []
     for r in stationary_roots(args.m0, args.Bi, args.gamma, law, v_max=args.v_max):

@@ -19,7 +19,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .slider import FrogSlider
+from ..solver.stepper import FrogSlider
 from .stability import stability_map
 from .stationary import stationary_roots
 

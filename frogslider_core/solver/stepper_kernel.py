@@ -1,7 +1,7 @@
 """Source of the compiled stepper (numba): ``FrogSlider._run`` for the Stribeck law, in loops.
 
 This module is plain Python; ``kernel.py`` copies it to a stable cache folder and compiles every
-function in ``JIT_FUNCTIONS`` with numba (it is not imported as ``frogslider_core.stepper_kernel``
+function in ``JIT_FUNCTIONS`` with numba (it is not imported as ``frogslider_core.solver.stepper_kernel``
 in normal use). It repeats, statement for statement, the reference path in ``slider.py`` (stick:
 closed form + break-away; slip: exponential Radau IIA with step doubling, trusted single solves,
 the stop located by Newton on the step length) and ``collocation.py`` (step coefficients, Newton,
