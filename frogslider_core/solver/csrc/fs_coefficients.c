@@ -1,0 +1,128 @@
+/* phi-functions and the step-coefficient cache (collocation.ExpRadau.coefficients). */
+#include <stdlib.h>
+
+#include "fs_internal.h"
+
+/* phi_1..phi_K of one z <= 0 into out[0..K-1], as thermal_modes.phi_functions */
+void fs_phis(double z, int K, double *out)
+{
+    if (z == 0.0)
+        out[0] = 1.0;
+    else
+        out[0] = expm1(z) / z;
+    double fact = 1.0;
+    for (int k = 2; k <= K; k++) {
+        if (fabs(z) < 1.0) {  /* 20-term Taylor series: the recursion cancels badly here */
+            double kf = 1.0;
+            for (int j = 2; j <= k; j++)
+                kf *= j;
+            double term = 1.0 / kf;
+            double s = 0.0;
+            for (int j = 0; j < 20; j++) {
+                s += term;
+                term = term * z / (j + k + 1);
+            }
+            out[k - 1] = s;
+        } else {
+            out[k - 1] = (out[k - 2] - 1.0 / fact) / z;
+        }
+        fact *= k;
+    }
+}
+
+/* slot of the step coefficients for h, computed into the oldest slot if h is not cached */
+int fs_coefficients(double h, const fs_model *md, fs_cache *c)
+{
+    const int C = c->C, K = md->K, M = md->M;
+    for (int s = 0; s < C; s++)
+        if (c->ck[s] == h)
+            return s;
+    int s = c->next;
+    c->next = (s + 1) % C;
+    const double *cR = md->cR, *L = md->L, *fact = md->fact;
+    double ph[FS_KMAX], scale[FS_KMAX];
+    double *cE = c->cE + (size_t)s * K * M;
+    double *cWpE = c->cWpE + (size_t)s * K * M;
+    double *cB = c->cB + (size_t)s * K * K;
+    double *cCW = c->cCW + (size_t)s * M * K;
+    for (int j = 0; j < K; j++) {
+        double pw = cR[j];
+        for (int k = 0; k < K; k++) {
+            scale[k] = fact[k] * pw;  /* k! c_j^(k+1) */
+            pw *= cR[j];
+        }
+        for (int i = 0; i < K; i++)
+            cB[j * K + i] = 0.0;
+        for (int m = 0; m < M; m++) {
+            double lam = md->lam[m], cm = md->c[m], w_p = md->w_p[m];
+            double z = -cR[j] * h * lam;
+            fs_phis(z, K, ph);
+            double e = exp(z);
+            cE[(size_t)j * M + m] = e;
+            cWpE[(size_t)j * M + m] = w_p * e;
+            for (int i = 0; i < K; i++) {
+                double w = 0.0;
+                for (int k = 0; k < K; k++)
+                    w += L[i * K + k] * scale[k] * ph[k];
+                w *= h;
+                cB[j * K + i] += w_p * cm * w;
+                if (j == K - 1)
+                    cCW[(size_t)m * K + i] = cm * w;
+            }
+        }
+        cB[j * K + j] += md->tail_p;
+    }
+    c->ck[s] = h;
+    return s;
+}
+
+void fs_cache_clear(fs_cache *c)
+{
+    if (!c)
+        return;
+    for (int s = 0; s < c->C; s++)
+        c->ck[s] = NAN;
+    c->next = 0;
+}
+
+fs_cache *fs_cache_new(int K, int M, int C)
+{
+    if (K < 1 || K > FS_KMAX || M < 1 || C < 1)
+        return NULL;
+    fs_cache *c = (fs_cache *)calloc(1, sizeof(fs_cache));
+    if (!c)
+        return NULL;
+    c->K = K;
+    c->M = M;
+    c->C = C;
+    size_t km = (size_t)K * M;
+    c->ck = (double *)malloc(sizeof(double) * C);
+    c->cE = (double *)malloc(sizeof(double) * C * km);
+    c->cWpE = (double *)malloc(sizeof(double) * C * km);
+    c->cB = (double *)malloc(sizeof(double) * C * K * K);
+    c->cCW = (double *)malloc(sizeof(double) * C * km);
+    c->wa = (double *)malloc(sizeof(double) * M);
+    c->work = (double *)malloc(sizeof(double) * M);
+    c->bufa = (double *)malloc(sizeof(double) * 4 * M);
+    if (!(c->ck && c->cE && c->cWpE && c->cB && c->cCW && c->wa && c->work && c->bufa)) {
+        fs_cache_free(c);
+        return NULL;
+    }
+    fs_cache_clear(c);
+    return c;
+}
+
+void fs_cache_free(fs_cache *c)
+{
+    if (!c)
+        return;
+    free(c->ck);
+    free(c->cE);
+    free(c->cWpE);
+    free(c->cB);
+    free(c->cCW);
+    free(c->wa);
+    free(c->work);
+    free(c->bufa);
+    free(c);
+}

@@ -1,0 +1,115 @@
+/* Private declarations of the FrogSlider C stepper (not exported). */
+#ifndef FS_INTERNAL_H
+#define FS_INTERNAL_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "fs_stepper.h"
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#  define FS_HIDDEN __attribute__((visibility("hidden")))
+#else
+#  define FS_HIDDEN
+#endif
+
+/* Python's (and numba's) max(a, b) / min(a, b): the later argument wins only if strictly
+ * greater / smaller (keeps the sign of zero and the NaN behaviour of the numba source) */
+#define PYMAX(a, b) ((b) > (a) ? (b) : (a))
+#define PYMIN(a, b) ((b) < (a) ? (b) : (a))
+
+/* solve results */
+enum { SOLVE_OK = 0, SOLVE_FAILED = 1, SOLVE_HEAT = 2, SOLVE_LAW = 3 };
+
+/* result of one collocation step: z_end, U[K], G[K], P[K], F[K] */
+#define RES_LEN (1 + 4 * FS_KMAX)
+
+struct fs_cache {
+    int K, M, C;
+    int next;
+    double *ck;     /* C: the step lengths (NaN: empty) */
+    double *cE;     /* C x K x M: exp(-lam c_j h) */
+    double *cWpE;   /* C x K x M: w_p * cE */
+    double *cB;     /* C x K x K */
+    double *cCW;    /* C x M x K */
+    /* work buffers of fs_run_intervals */
+    double *wa;     /* M: the work copy of a */
+    double *work;   /* M */
+    double *bufa;   /* 4 x M: full, mid, half, scratch */
+    double bufr[4][RES_LEN];
+};
+
+/* what every step needs */
+typedef struct {
+    const fs_model *m;
+    fs_cache *c;
+    fs_report *diag;   /* diagnostics of a bail (t, h, p, heat_gain, u, direction) */
+} fs_ctx;
+
+/* f and df/du of a law (df may be NULL): 0, or FS_BAIL_LAW. The Stribeck law inline (hot). */
+FS_HIDDEN int fs_law_eval_other(const fs_law *law, double u, double *f, double *df);
+
+static inline int fs_law_eval(const fs_law *law, double u, double *f, double *df)
+{
+    if (law->kind == FS_LAW_STRIBECK) {
+        double e = exp(-u / law->v_s);
+        *f = law->f_c + law->f_s * e + law->f_v * u;
+        if (df)
+            *df = -law->f_s / law->v_s * e + law->f_v;
+        return 0;
+    }
+    return fs_law_eval_other(law, u, f, df);
+}
+
+/* slider._pressure; returns -1.0 where the tail closure fails (bail) */
+static inline double fs_pressure(const double *a, double heat_gain, double hT, const fs_model *md)
+{
+    int M = md->M;
+    double num = 0.0;
+    for (int m = 0; m < M; m++)
+        num += md->w_p[m] * a[m];
+    num += md->tail_p * md->Bi * hT;
+    if (num <= 0.0)
+        return 0.0;
+    double den = 1.0 - md->tail_p * heat_gain;
+    if (den <= 0.5)
+        return -1.0;
+    return num / den;
+}
+
+static inline double fs_slip_direction(double drive, double fallback)
+{
+    if (drive != 0.0)
+        return copysign(1.0, drive);
+    return fallback;
+}
+
+static inline void fs_start_slip(fs_state *st, double m0_hF)
+{
+    st->trusted = 0;
+    st->stuck = 0;
+    st->direction = fs_slip_direction(m0_hF, st->direction);
+    st->u = 0.0;
+}
+
+/* fs_coefficients.c */
+FS_HIDDEN void fs_phis(double z, int K, double *out);
+FS_HIDDEN int fs_coefficients(double h, const fs_model *md, fs_cache *c);
+
+/* fs_newton.c */
+FS_HIDDEN int fs_newton(const double *P0, const double *B, const double *hA, double u0,
+                        const fs_model *md, double hT, double drive, double *U, double *G,
+                        int max_iter);
+FS_HIDDEN int fs_solve(double h, const double *a0, double z0, double u0, double g0, double f0,
+                       double drive, double hT, double direction, fs_ctx *ctx, double *a_end,
+                       double *res, double *gain_out);
+
+/* fs_stick.c */
+FS_HIDDEN int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
+                               double xtol, const fs_model *md, double *work);
+
+/* fs_slip.c: returns a bail code; *event, *nsolves */
+FS_HIDDEN int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
+                              double xtol, fs_ctx *ctx, int *event, int64_t *nsolves);
+
+#endif

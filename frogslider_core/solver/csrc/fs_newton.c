@@ -1,0 +1,191 @@
+/* One collocation step: the Newton on (U, G) (collocation._newton, stepper_kernel
+ * _newton_stribeck) and the step's end values (collocation._finish, stepper_kernel._solve). */
+#include "fs_internal.h"
+
+/* Returns 0 converged, 1 not converged, 2 non-finite, 3 singular, 4 the law failed. */
+int fs_newton(const double *P0, const double *B, const double *hA, double u0,
+              const fs_model *md, double hT, double drive, double *U, double *G, int max_iter)
+{
+    const int K = md->K;
+    const int n = 2 * K;
+    const double eps1 = md->eps1, gamma = md->gamma, Bi = md->Bi;
+    double J[2 * FS_KMAX][2 * FS_KMAX];
+    double R[2 * FS_KMAX];
+    double p[FS_KMAX], f[FS_KMAX], fp[FS_KMAX], F[FS_KMAX];
+    double Bm[FS_KMAX][FS_KMAX];
+    double previous = INFINITY;
+    for (int it = 0; it < max_iter; it++) {
+        for (int j = 0; j < K; j++) {
+            double s = P0[j];
+            for (int i = 0; i < K; i++)
+                s += B[j * K + i] * G[i];
+            if (s > 0.0) {
+                p[j] = s;
+                for (int i = 0; i < K; i++)
+                    Bm[j][i] = B[j * K + i];
+            } else {
+                p[j] = 0.0;
+                for (int i = 0; i < K; i++)
+                    Bm[j][i] = 0.0;
+            }
+            if (fs_law_eval(&md->law, U[j], &f[j], &fp[j]))
+                return 4;
+            F[j] = eps1 * (drive - f[j] * p[j]);
+        }
+        for (int j = 0; j < K; j++) {
+            double s = U[j] - u0;
+            for (int i = 0; i < K; i++)
+                s -= hA[j * K + i] * F[i];
+            R[j] = s;
+            R[K + j] = G[j] - Bi * hT - gamma * f[j] * U[j] * p[j];
+        }
+        for (int j = 0; j < n; j++)
+            if (!isfinite(R[j]))
+                return 2;
+        for (int j = 0; j < K; j++) {
+            for (int i = 0; i < K; i++) {
+                J[j][i] = hA[j * K + i] * eps1 * fp[i] * p[i];
+                double s = 0.0;
+                for (int l = 0; l < K; l++)
+                    s += hA[j * K + l] * f[l] * Bm[l][i];
+                J[j][K + i] = eps1 * s;
+                J[K + j][i] = 0.0;
+                J[K + j][K + i] = -gamma * f[j] * U[j] * Bm[j][i];
+            }
+            J[j][j] += 1.0;
+            J[K + j][j] = -gamma * (fp[j] * U[j] + f[j]) * p[j];
+            J[K + j][K + j] += 1.0;
+        }
+        /* Gaussian elimination with partial pivoting, in place on J and R */
+        for (int c = 0; c < n; c++) {
+            int piv = c;
+            double big = fabs(J[c][c]);
+            for (int r = c + 1; r < n; r++) {
+                if (fabs(J[r][c]) > big) {
+                    big = fabs(J[r][c]);
+                    piv = r;
+                }
+            }
+            if (big == 0.0 || !isfinite(big))
+                return 3;
+            if (piv != c) {
+                for (int k = 0; k < n; k++) {
+                    double tmp = J[c][k];
+                    J[c][k] = J[piv][k];
+                    J[piv][k] = tmp;
+                }
+                double tmp = R[c];
+                R[c] = R[piv];
+                R[piv] = tmp;
+            }
+            for (int r = c + 1; r < n; r++) {
+                double m = J[r][c] / J[c][c];
+                if (m != 0.0) {
+                    for (int k = c; k < n; k++)
+                        J[r][k] -= m * J[c][k];
+                    R[r] -= m * R[c];
+                }
+            }
+        }
+        for (int c = n - 1; c >= 0; c--) {
+            double s = R[c];
+            for (int k = c + 1; k < n; k++)
+                s -= J[c][k] * R[k];
+            R[c] = s / J[c][c];
+        }
+        double worst = 0.0;
+        for (int j = 0; j < K; j++) {
+            U[j] -= R[j];
+            G[j] -= R[K + j];
+            if (!(isfinite(U[j]) && isfinite(G[j])))
+                return 2;
+            double eu = fabs(R[j]) / (1.0 + fabs(U[j]));
+            double eg = fabs(R[K + j]) / (1.0 + fabs(G[j]));
+            worst = PYMAX(worst, eu);
+            worst = PYMAX(worst, eg);
+        }
+        /* as collocation.newton_converged: 1e-13, or stagnation at round-off */
+        if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
+            return 0;
+        previous = worst;
+    }
+    return 1;
+}
+
+/* One collocation step of length h from (a0, z0, u0); g0, f0: the flux and u' at the start (the
+ * Newton's first guess). Writes a_end and res = (z_end, U[K], G[K], P[K], F[K]).
+ * Returns SOLVE_OK, SOLVE_FAILED (Newton), SOLVE_HEAT (heat beyond the modes: *gain_out),
+ * SOLVE_LAW (the friction law failed). */
+int fs_solve(double h, const double *a0, double z0, double u0, double g0, double f0,
+             double drive, double hT, double direction, fs_ctx *ctx, double *a_end,
+             double *res, double *gain_out)
+{
+    const fs_model *md = ctx->m;
+    fs_cache *c = ctx->c;
+    const int K = md->K, M = md->M;
+    const double *cR = md->cR;
+    int s = fs_coefficients(h, md, c);
+    const double *cE = c->cE + (size_t)s * K * M;
+    const double *cWpE = c->cWpE + (size_t)s * K * M;
+    const double *cB = c->cB + (size_t)s * K * K;
+    const double *cCW = c->cCW + (size_t)s * M * K;
+    double P0[FS_KMAX], U[FS_KMAX], G[FS_KMAX], hA[FS_KMAX * FS_KMAX];
+    for (int j = 0; j < K; j++) {
+        double acc = 0.0;
+        const double *row = cWpE + (size_t)j * M;
+        for (int m = 0; m < M; m++)
+            acc += row[m] * a0[m];
+        P0[j] = acc;
+    }
+    for (int j = 0; j < K * K; j++)
+        hA[j] = h * md->A[j];
+    for (int j = 0; j < K; j++) {
+        U[j] = u0 + cR[j] * h * f0;
+        G[j] = g0;
+    }
+    const double eps1 = md->eps1, gamma = md->gamma;
+    int status = fs_newton(P0, cB, hA, u0, md, hT, drive, U, G, 30);
+    if (status == 4)
+        goto law_failed;
+    if (status != 0)
+        return SOLVE_FAILED;
+    int closed = 0;
+    double gain = -INFINITY;
+    for (int j = 0; j < K; j++) {
+        double acc = P0[j];
+        for (int i = 0; i < K; i++)
+            acc += cB[j * K + i] * G[i];
+        double f;
+        if (fs_law_eval(&md->law, U[j], &f, NULL))
+            goto law_failed;
+        if (acc > 0.0) {  /* no heat where the contact is open, and no closure to fail */
+            closed = 1;
+            double gj = gamma * f * U[j];
+            gain = PYMAX(gain, gj);
+        }
+        double P = PYMAX(acc, 0.0);
+        res[1 + j] = U[j];
+        res[1 + K + j] = G[j];
+        res[1 + 2 * K + j] = P;
+        res[1 + 3 * K + j] = eps1 * (drive - f * P);
+    }
+    if (closed && md->tail_p * gain >= 0.5) {
+        if (gain_out)
+            *gain_out = gain;
+        return SOLVE_HEAT;
+    }
+    for (int m = 0; m < M; m++) {
+        double acc = cE[(size_t)(K - 1) * M + m] * a0[m];
+        for (int i = 0; i < K; i++)
+            acc += cCW[(size_t)m * K + i] * G[i];
+        a_end[m] = acc;
+    }
+    double acc = 0.0;
+    for (int i = 0; i < K; i++)
+        acc += hA[(K - 1) * K + i] * U[i];
+    res[0] = z0 + direction * acc;
+    return SOLVE_OK;
+law_failed:
+    ctx->diag->h = h;
+    return SOLVE_LAW;
+}

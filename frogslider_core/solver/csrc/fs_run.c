@@ -1,0 +1,209 @@
+/* The interval loop (slider._run, stepper_kernel._run_one / run_intervals) and the outputs of
+ * SPEC §9 (slider.FrogSlider.outputs, stepper_kernel.outputs). */
+#include <string.h>
+
+#include "fs_internal.h"
+
+enum { O_Z, O_ZDOT, O_P, O_THETA, O_CENTER, O_FRICTION, O_STUCK };
+
+static int model_ok(const fs_model *md)
+{
+    if (!md || md->K < 1 || md->K > FS_KMAX || md->M < 1 || md->S < 1)
+        return 0;
+    if (!(md->lam && md->c && md->w_p && md->w_face && md->w_center && md->cR && md->A && md->L
+          && md->fact && md->dense && md->samples))
+        return 0;
+    const fs_law *law = &md->law;
+    switch (law->kind) {
+    case FS_LAW_STRIBECK:
+        return 1;
+    case FS_LAW_TABLE:
+        return law->n >= 2 && law->u && law->f;
+    case FS_LAW_CALLBACK:
+        return law->fn != NULL;
+    default:
+        return 0;
+    }
+}
+
+static int outputs(const fs_model *md, const fs_state *st, const double *a, double h_F,
+                   double *out, fs_report *dg)
+{
+    const int M = md->M;
+    double u = st->u, d = st->direction, hT = st->h_T;
+    int stuck = st->stuck != 0;
+    double f;
+    if (fs_law_eval(&md->law, u, &f, NULL)) {
+        dg->u = u;
+        return FS_BAIL_LAW;
+    }
+    double heat_gain = stuck ? 0.0 : md->gamma * f * u;
+    double p = fs_pressure(a, heat_gain, hT, md);
+    if (p < 0.0) {
+        dg->heat_gain = heat_gain;
+        dg->u = u;
+        return FS_BAIL_PRESSURE;
+    }
+    double g = md->Bi * hT + heat_gain * p;
+    double face = 0.0, center = 0.0;
+    for (int m = 0; m < M; m++) {
+        face += md->w_face[m] * a[m];
+        center += md->w_center[m] * a[m];
+    }
+    out[O_Z] = st->z;
+    out[O_ZDOT] = d * u;
+    out[O_P] = p;
+    out[O_THETA] = face + md->tail_face * g;
+    out[O_CENTER] = center + md->tail_center * g;
+    double m0_hF = md->m0 * h_F;
+    double Fs = md->F_static;
+    if (stuck && fabs(m0_hF) <= Fs * p) {
+        out[O_STUCK] = 1.0;
+        out[O_FRICTION] = m0_hF;
+    } else if (stuck) {
+        out[O_STUCK] = 0.0;
+        out[O_FRICTION] = fs_slip_direction(m0_hF, d) * Fs * p;
+    } else {
+        out[O_STUCK] = 0.0;
+        out[O_FRICTION] = d * f * p;
+    }
+    return 0;
+}
+
+int fs_outputs(const fs_model *md, const fs_state *st, const double *a, double h_F,
+               double *out7, fs_report *rep)
+{
+    fs_report local;
+    fs_report *dg = rep ? rep : &local;
+    memset(dg, 0, sizeof(*dg));
+    if (!model_ok(md) || !st || !a || !out7) {
+        dg->code = FS_BAIL_ARGS;
+        return FS_BAIL_ARGS;
+    }
+    dg->t = st->t;
+    dg->u = st->u;
+    dg->direction = st->direction;
+    int r = outputs(md, st, a, h_F, out7, dg);
+    dg->code = r;
+    return r;
+}
+
+/* slider._run for one held-input interval, from ws/wa with the given end time and the steps and
+ * events already counted; returns 0 or a bail code (*steps, *events: the counts at the end) */
+static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT, fs_ctx *ctx,
+                   int64_t *steps_io, int64_t *events_io)
+{
+    const fs_model *md = ctx->m;
+    double xtol = 8.0 * 2.220446049250313e-16 * PYMAX(1.0, fabs(t_end));
+    int64_t steps = *steps_io, events = *events_io;
+    int r = 0;
+    while (ws->t < t_end) {
+        double remaining = t_end - ws->t;
+        if (remaining <= xtol) {
+            ws->t = t_end;
+            break;
+        }
+        int ev;
+        ctx->diag->t = ws->t;
+        if (ws->stuck != 0) {
+            ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work);
+            steps += 1;
+        } else {
+            int64_t ns = 0;
+            r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);
+            if (r != 0)
+                break;
+            steps += ns;
+        }
+        if (ev) {
+            events += 1;
+            ws->n_events += 1;
+        }
+        if (steps > md->max_steps) {
+            r = FS_BAIL_STEPS;
+            break;
+        }
+        if (events > md->max_events) {
+            r = FS_BAIL_EVENTS;
+            break;
+        }
+    }
+    *steps_io = steps;
+    *events_io = events;
+    if (r != 0)
+        return r;
+    ws->t = t_end;
+    ws->n_steps += steps;
+    return 0;
+}
+
+int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, double *a, int64_t n,
+                         const double *dts, const double *hFs, const double *hTs,
+                         const unsigned char *record, const double *rec_hF, double *out,
+                         const fs_resume *resume, fs_state *st_start, double *a_start,
+                         fs_report *rep)
+{
+    fs_report local;
+    fs_report *dg = rep ? rep : &local;
+    memset(dg, 0, sizeof(*dg));
+    if (!model_ok(md) || !cache || cache->K != md->K || cache->M != md->M || !st || !a || n < 0
+        || (n > 0 && !(dts && hFs && hTs && record && rec_hF))) {
+        dg->code = FS_BAIL_ARGS;
+        return 0;
+    }
+    const int M = md->M;
+    const size_t abytes = sizeof(double) * (size_t)M;
+    fs_ctx ctx = {md, cache, dg};
+    double *wa = cache->wa;
+    int64_t row = 0;
+    for (int64_t i = 0; i < n; i++) {
+        fs_state ws = *st;
+        memcpy(wa, a, abytes);
+        int r = 0;
+        int resumed = i == 0 && resume != NULL;
+        double t_end = resumed ? resume->t_end : ws.t + dts[i];
+        int64_t steps = resumed ? resume->steps : 0;
+        int64_t events = resumed ? resume->events : 0;
+        if (dts[i] > 0.0 || resumed) {
+            r = run_one(&ws, wa, t_end, hFs[i], hTs[i], &ctx, &steps, &events);
+            if (r == 0) {
+                ws.h_F = hFs[i];
+                ws.h_T = hTs[i];
+            }
+        }
+        if (r == 0 && record[i]) {
+            dg->t = ws.t;
+            r = outputs(md, &ws, wa, rec_hF[i], out + 7 * row, dg);
+        }
+        if (r != 0) {
+            dg->code = r;
+            dg->interval = i;
+            dg->rows = row;
+            dg->t_end = t_end;
+            dg->steps = steps;
+            dg->events = events;
+            if (st_start)
+                *st_start = *st;
+            if (a_start && a_start != a)
+                memcpy(a_start, a, abytes);
+            if (r == FS_BAIL_HEAT || r == FS_BAIL_COLLAPSE) {  /* REFINE: the failure point */
+                *st = ws;
+                memcpy(a, wa, abytes);
+            }
+            return i;
+        }
+        *st = ws;
+        memcpy(a, wa, abytes);
+        if (record[i])
+            row += 1;
+    }
+    dg->code = FS_DONE;
+    dg->interval = n;
+    dg->rows = row;
+    return n;
+}
+
+int fs_api_version(void)
+{
+    return FS_API_VERSION;
+}

@@ -1,0 +1,300 @@
+/* The slip phase: step doubling / step-size control, trusted single solves, the stop located by
+ * Newton on the step length (slider._advance_slip, _locate_stop; stepper_kernel._advance_slip). */
+#include "fs_internal.h"
+
+/* one quantity's share of the step-doubling estimate: |d| / (2^order - 1) / (ltol (1 + |v|)) */
+static double scaled(double v, double d, double den, double ltol)
+{
+    return fabs(d) / den / (ltol * (1.0 + fabs(v)));
+}
+
+/* slider._error for order 2K-1: u and p at the step end, and z, theta(1), theta(0) where wanted */
+static double step_error(const double *full_a, const double *full_r, const double *half_a,
+                         const double *half_r, const fs_model *md)
+{
+    const int K = md->K, M = md->M;
+    double ltol = md->ltol;
+    double den = pow(2.0, 2 * K - 1) - 1.0;
+    double worst = scaled(half_r[K], half_r[K] - full_r[K], den, ltol);
+    double e = scaled(half_r[3 * K], half_r[3 * K] - full_r[3 * K], den, ltol);
+    worst = PYMAX(worst, e);
+    if (md->want_z) {
+        e = scaled(half_r[0], half_r[0] - full_r[0], den, ltol);
+        worst = PYMAX(worst, e);
+    }
+    for (int row = 0; row < 2; row++) {
+        if (!(row == 0 ? md->want_theta : md->want_center))
+            continue;
+        const double *w = row == 0 ? md->w_face : md->w_center;
+        double v = 0.0, d = 0.0;
+        for (int m = 0; m < M; m++) {
+            v += w[m] * half_a[m];
+            d += w[m] * (half_a[m] - full_a[m]);
+        }
+        e = scaled(v, d, den, ltol);
+        worst = PYMAX(worst, e);
+    }
+    return worst;
+}
+
+/* the collocation polynomial of u on the dense samples: argmin, min, first sample below 0 */
+static void dense_scan(double u0, const double *U, const fs_model *md, int *kb_out,
+                       double *best_out, int *kneg_out)
+{
+    const int S = md->S, K = md->K;
+    double best = INFINITY;
+    int kb = 0, kneg = -1;
+    for (int q = 0; q < S; q++) {
+        const double *row = md->dense + (size_t)q * (K + 1);
+        double v = row[0] * u0;
+        for (int j = 0; j < K; j++)
+            v += row[1 + j] * U[j];
+        if (v < best) {
+            best = v;
+            kb = q;
+        }
+        if (v < 0.0 && kneg < 0)
+            kneg = q;
+    }
+    *kb_out = kb;
+    *best_out = best;
+    *kneg_out = kneg;
+}
+
+enum { FULL = 0, MID = 1, HALF = 2, SCR = 3 };
+
+/* a solve's HEAT / LAW result as a bail (with the diagnostics), or 0 */
+static int solve_bail(int r, fs_ctx *ctx, double h, double gain)
+{
+    if (r == SOLVE_HEAT) {
+        ctx->diag->h = h;
+        ctx->diag->heat_gain = gain;
+        return FS_BAIL_HEAT;
+    }
+    if (r == SOLVE_LAW)
+        return FS_BAIL_LAW;
+    return 0;
+}
+
+#define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, ba, br) \
+    fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), drive, hT, d, ctx, (ba), (br), &gain)
+
+int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
+                    double xtol, fs_ctx *ctx, int *event_out, int64_t *nsolves)
+{
+    const fs_model *md = ctx->m;
+    fs_cache *c = ctx->c;
+    fs_report *dg = ctx->diag;
+    const int K = md->K, M = md->M;
+    const double eps1 = md->eps1, gamma = md->gamma, Bi = md->Bi;
+    double *bufa[4];
+    double *bufr[4];
+    for (int b = 0; b < 4; b++) {
+        bufa[b] = c->bufa + (size_t)b * M;
+        bufr[b] = c->bufr[b];
+    }
+    double gain = 0.0;
+    int r, bail;
+    double d = st->direction;
+    double drive = d * md->m0 * h_F;
+    double z0 = st->z, u0 = st->u;
+    double f0;
+    dg->u = u0;
+    dg->direction = d;
+    if (fs_law_eval(&md->law, u0, &f0, NULL))
+        return FS_BAIL_LAW;
+    double p0 = fs_pressure(a, gamma * f0 * u0, hT, md);
+    dg->p = p0;
+    if (p0 < 0.0) {
+        dg->heat_gain = gamma * f0 * u0;
+        return FS_BAIL_PRESSURE;
+    }
+    /* the start's flux g and u' (the Newton's first guess in every solve of this step) */
+    double sg = Bi * hT + gamma * f0 * u0 * p0, sf = eps1 * (drive - f0 * p0);
+    double h = PYMIN(st->h_next, remaining);
+    double expo = 1.0 / (2 * K);
+    int trusted = (h == remaining && 8.0 * h <= st->h_next && st->trusted != 0
+                   && st->trusted_hF == h_F && st->trusted_hT == hT);
+    int sol = HALF;
+    int64_t n = 0;
+    double err = 0.0;
+    while (trusted) {
+        n += 1;
+        r = SOLVE(h, a, z0, u0, sg, sf, bufa[FULL], bufr[FULL]);
+        if ((bail = solve_bail(r, ctx, h, gain)))
+            return bail;
+        if (r == SOLVE_OK) {
+            sol = FULL;
+            break;
+        }
+        trusted = 0;
+    }
+    while (!trusted) {
+        n += 1;
+        if (n > 200) {
+            dg->h = h;
+            return FS_BAIL_CONTROL;
+        }
+        double hs = h;
+        r = SOLVE(h, a, z0, u0, sg, sf, bufa[FULL], bufr[FULL]);
+        if (r == SOLVE_OK) {
+            hs = 0.5 * h;
+            r = SOLVE(0.5 * h, a, z0, u0, sg, sf, bufa[MID], bufr[MID]);
+        }
+        if (r == SOLVE_OK)
+            r = SOLVE(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][2 * K],
+                      bufr[MID][4 * K], bufa[HALF], bufr[HALF]);
+        if ((bail = solve_bail(r, ctx, hs, gain)))
+            return bail;
+        if (r == SOLVE_OK)
+            err = step_error(bufa[FULL], bufr[FULL], bufa[HALF], bufr[HALF], md);
+        else
+            err = INFINITY;
+        if (err <= 1.0) {
+            sol = HALF;
+            break;
+        }
+        if (isfinite(err)) {
+            double fac = 0.9 * pow(err, -expo);
+            h *= PYMAX(0.1, fac);
+        } else {
+            h *= 0.25;
+        }
+        if (h < 1e-14 * PYMAX(1.0, st->t)) {
+            dg->h = h;
+            return FS_BAIL_COLLAPSE;
+        }
+    }
+    if (!trusted) {
+        double fac;
+        if (err == 0.0) {
+            fac = 4.0;
+        } else {
+            double g = 0.9 * pow(err, -expo);
+            g = PYMAX(0.2, g);
+            fac = PYMIN(4.0, g);
+        }
+        if (h < remaining) {
+            double hn = h * fac;
+            st->h_next = PYMIN(hn, md->h_max);
+        } else {
+            double allowed = err == 0.0 ? INFINITY : 0.9 * h * pow(err, -expo);
+            double cap = 4.0 * st->h_next;
+            double lim = PYMIN(allowed, cap);
+            lim = PYMIN(lim, md->h_max);
+            st->h_next = PYMAX(st->h_next, lim);
+        }
+        st->trusted = 1;
+        st->trusted_hF = h_F;
+        st->trusted_hT = hT;
+    }
+    double u1 = bufr[sol][K];
+    int event = u1 < 0.0;
+    double h_neg = h;
+    int kmin, kneg;
+    double vmin;
+    dense_scan(u0, bufr[FULL] + 1, md, &kmin, &vmin, &kneg);
+    int failed = 0;
+    if (!event && vmin < 0.0) {
+        h_neg = h * md->samples[kmin];
+        r = SOLVE(h_neg, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+        if ((bail = solve_bail(r, ctx, h_neg, gain)))
+            return bail;
+        if (r == SOLVE_FAILED)
+            failed = 1;
+        else
+            event = bufr[SCR][K] < 0.0;
+    }
+    int res = sol;
+    if (event && !failed) {
+        /* _locate_stop: first h* in (0, h_neg] with u = 0, Newton on the step length */
+        double lo = 0.0;
+        double hi = h_neg;
+        double guess = kneg >= 0 ? hi * md->samples[kneg] : 0.5 * hi;
+        if (!(lo < guess && guess < hi))
+            guess = 0.5 * (lo + hi);
+        for (int it = 0; it < 200; it++) {
+            r = SOLVE(guess, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+            if ((bail = solve_bail(r, ctx, guess, gain)))
+                return bail;
+            if (r == SOLVE_FAILED) {
+                failed = 1;
+                break;
+            }
+            double u = bufr[SCR][K];
+            if (u < 0.0)
+                hi = guess;
+            else
+                lo = guess;
+            if (hi - lo <= xtol || u == 0.0)
+                break;
+            double du = bufr[SCR][4 * K];
+            double nxt = du != 0.0 ? guess - u / du : 0.5 * (lo + hi);
+            if (!(lo < nxt && nxt < hi))
+                nxt = 0.5 * (lo + hi);
+            if (fabs(nxt - guess) <= xtol) {
+                if (u > 0.0) {
+                    double gx = guess + xtol;
+                    nxt = PYMIN(hi, gx);
+                } else {
+                    nxt = guess;
+                }
+                r = SOLVE(nxt, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+                if ((bail = solve_bail(r, ctx, nxt, gain)))
+                    return bail;
+                if (r == SOLVE_FAILED)
+                    failed = 1;
+                guess = nxt;
+                break;
+            }
+            guess = nxt;
+        }
+        if (!failed) {
+            h = guess;
+            res = SCR;
+        }
+    }
+    if (failed) {  /* a sub-step failed: retry this step shorter (no progress yet) */
+        st->h_next = 0.25 * h;
+        st->trusted = 0;
+        if (st->h_next < 1e-14 * PYMAX(1.0, st->t)) {
+            dg->h = st->h_next;
+            return FS_BAIL_STOP;
+        }
+        *event_out = 0;
+        *nsolves = n;
+        return 0;
+    }
+    for (int m = 0; m < M; m++)
+        a[m] = bufa[res][m];
+    st->z = bufr[res][0];
+    u1 = event ? 0.0 : bufr[res][K];
+    st->u = u1;
+    st->t += h;
+    double f1;
+    if (fs_law_eval(&md->law, u1, &f1, NULL)) {
+        dg->u = u1;
+        return FS_BAIL_LAW;
+    }
+    double hg = gamma * f1 * u1;
+    double p = fs_pressure(a, hg, hT, md);
+    dg->p = p;
+    dg->h = h;
+    if (p < 0.0) {
+        dg->heat_gain = hg;
+        return FS_BAIL_PRESSURE;
+    }
+    if (!(p <= md->p_max))
+        return FS_BAIL_PMAX;
+    if (event) {
+        st->u = 0.0;
+        st->trusted = 0;
+        if (fabs(md->m0 * h_F) <= md->F_static * p)
+            st->stuck = 1;
+        else
+            st->direction = fs_slip_direction(md->m0 * h_F, -st->direction);
+    }
+    *event_out = event;
+    *nsolves = n;
+    return 0;
+}

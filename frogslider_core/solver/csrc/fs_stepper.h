@@ -1,0 +1,147 @@
+/* FrogSlider stepper in C99: the port of frogslider_core/stepper_kernel.py (numba), statement
+ * for statement (same operation order, so the same floating-point results on the same libm).
+ *
+ * Stick: closed form of the thermal modes + break-away located by Newton/bisection.
+ * Slip: exponential Radau IIA collocation (K stages, M modes) with step doubling, trusted single
+ * solves, the stop u = 0 located by Newton on the step length.
+ *
+ * No globals: every function works on the structs it is given (re-entrant, thread-safe as long
+ * as a fs_cache is not shared between threads). The caller owns every array of fs_model
+ * (C-contiguous float64); C only reads them.
+ */
+#ifndef FS_STEPPER_H
+#define FS_STEPPER_H
+
+#include <stdint.h>
+
+#if defined(_WIN32) || defined(__CYGWIN__)
+#  if defined(FS_BUILD)
+#    define FS_API __declspec(dllexport)
+#  else
+#    define FS_API
+#  endif
+#elif defined(__GNUC__)
+#  define FS_API __attribute__((visibility("default")))
+#else
+#  define FS_API
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FS_API_VERSION 1
+#define FS_KMAX 8          /* most Radau stages supported */
+
+/* result / bail codes (fs_report.code) */
+enum {
+    FS_DONE = 0,
+    FS_BAIL_HEAT = 1,      /* REFINE: heat gain beyond the modes (tail closure in a solve) */
+    FS_BAIL_COLLAPSE = 2,  /* REFINE: step-size underflow in the step-size control */
+    FS_BAIL_PRESSURE = 3,  /* tail closure of the pressure failed (den <= 0.5) */
+    FS_BAIL_PMAX = 4,      /* p > p_max after a slip step (runaway) */
+    FS_BAIL_STEPS = 5,     /* more than max_steps in one interval */
+    FS_BAIL_EVENTS = 6,    /* more than max_events in one interval */
+    FS_BAIL_CONTROL = 7,   /* step-size control failed (> 200 solves in one step) */
+    FS_BAIL_STOP = 8,      /* step size underflow locating a stop */
+    FS_BAIL_LAW = 9,       /* the friction law callback returned a negative/non-finite value */
+    FS_BAIL_ARGS = 10      /* invalid arguments (K, M, cache dimensions, law) */
+};
+
+enum { FS_LAW_STRIBECK = 0, FS_LAW_TABLE = 1, FS_LAW_CALLBACK = 2 };
+
+/* f(u) of a CALLBACK law (the law's own `smooth` semantics, any real u) */
+typedef double (*fs_law_fn)(double u, void *user);
+
+typedef struct {
+    int32_t kind;          /* FS_LAW_* */
+    int32_t n;             /* TABLE: number of points (>= 2) */
+    double f_c, f_s, v_s, f_v;  /* STRIBECK (Coulomb: f_s = f_v = 0, v_s = 1) */
+    const double *u;       /* TABLE: u[0] = 0 < u[1] < ... */
+    const double *f;       /* TABLE: f values */
+    fs_law_fn fn;          /* CALLBACK */
+    void *user;            /* CALLBACK: passed to fn */
+} fs_law;
+
+typedef struct {
+    double eps1, gamma, Bi, m0, F_static;
+    double ltol;           /* tol * ltol_factor */
+    double h_max, p_max;
+    int64_t max_steps, max_events;
+    int32_t want_z, want_theta, want_center;
+    double tail_p, tail_face, tail_center;
+    int32_t K;             /* Radau stages (1..FS_KMAX) */
+    int32_t M;             /* thermal modes */
+    int32_t S;             /* dense-output samples */
+    const double *lam, *c, *w_p, *w_face, *w_center;   /* M each */
+    const double *cR;      /* K: Radau nodes */
+    const double *A;       /* K x K */
+    const double *L;       /* K x K: Lagrange coefficients */
+    const double *fact;    /* K: k! */
+    const double *dense;   /* S x (K+1): dense output through 0, c_1..c_K */
+    const double *samples; /* S */
+    fs_law law;
+} fs_model;
+
+/* the scalar state (stepper_kernel ST_* layout) */
+typedef struct {
+    double t, z, u, direction;
+    int32_t stuck;
+    double h_next;
+    int32_t trusted;
+    double trusted_hF, trusted_hT;
+    int64_t n_steps, n_events;
+    double h_F, h_T;
+} fs_state;
+
+/* continue an interval interrupted by a REFINE bail */
+typedef struct {
+    double t_end;
+    int64_t steps, events;
+} fs_resume;
+
+typedef struct {
+    int32_t code;          /* FS_DONE or FS_BAIL_* */
+    int64_t interval;      /* index of the interval that bailed (= n when done) */
+    int64_t rows;          /* output rows written */
+    /* diagnostics at the failure point */
+    double t, h, p, heat_gain, u, direction;
+    /* for resuming the interval in progress (REFINE bails) */
+    double t_end;
+    int64_t steps, events;
+} fs_report;
+
+/* step-coefficient cache (C slots keyed by h) + the work buffers of a run */
+typedef struct fs_cache fs_cache;
+
+FS_API int fs_api_version(void);
+FS_API fs_cache *fs_cache_new(int K, int M, int C);
+FS_API void fs_cache_free(fs_cache *cache);
+FS_API void fs_cache_clear(fs_cache *cache);
+
+/* Advance through the held-input intervals dts[i] (inputs hFs[i], hTs[i]); after each interval
+ * with record[i] != 0 the outputs (with h_F = rec_hF[i]) go to the next row of out (7 per row:
+ * z, zdot, p, theta, theta_center, friction, stuck). Returns the intervals done (= rep->interval).
+ * On a bail: intervals before it are committed to st/a; for FS_BAIL_HEAT / FS_BAIL_COLLAPSE st/a
+ * are the state at the failure point inside the interval and st_start/a_start (if not NULL) the
+ * state at its start; for every other bail st/a (and st_start/a_start) are the state at the start
+ * of the failed interval. resume (or NULL): the first interval continues with its t_end and the
+ * steps/events already counted in it (from the fs_report of a REFINE bail). */
+FS_API int64_t fs_run_intervals(const fs_model *model, fs_cache *cache, fs_state *st, double *a,
+                                int64_t n, const double *dts, const double *hFs,
+                                const double *hTs, const unsigned char *record,
+                                const double *rec_hF, double *out, const fs_resume *resume,
+                                fs_state *st_start, double *a_start, fs_report *rep);
+
+/* the seven outputs at the state (st, a) with the direct-feedthrough input h_F; returns FS_DONE
+ * or a bail code (FS_BAIL_PRESSURE, FS_BAIL_LAW); rep may be NULL */
+FS_API int fs_outputs(const fs_model *model, const fs_state *st, const double *a, double h_F,
+                      double *out7, fs_report *rep);
+
+/* f(u) and df/du of the model's law (df may be NULL); returns FS_DONE or FS_BAIL_LAW */
+FS_API int fs_law_value(const fs_law *law, double u, double *f, double *df);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,97 @@
+/* The stuck phase: closed-form thermal modes (Q = 0) and the break-away location
+ * (slider._advance_stuck, _locate_breakaway; stepper_kernel._advance_stuck). */
+#include "fs_internal.h"
+
+/* closed-form modal amplitudes after time s while stuck (slider._stuck_modes) */
+static void stuck_a(const double *a0, double s, double hT, const fs_model *md, double *out)
+{
+    const int M = md->M;
+    double gain = md->Bi * hT;
+    for (int m = 0; m < M; m++) {
+        double z = -s * md->lam[m];
+        double phi1 = z == 0.0 ? 1.0 : expm1(z) / z;
+        out[m] = exp(z) * a0[m] + (s * phi1) * (gain * md->c[m]);
+    }
+}
+
+static double stuck_p(const double *a0, double s, double hT, const fs_model *md)
+{
+    const int M = md->M;
+    double gain = md->Bi * hT;
+    double acc = 0.0;
+    for (int m = 0; m < M; m++) {
+        double z = -s * md->lam[m];
+        double phi1 = z == 0.0 ? 1.0 : expm1(z) / z;
+        acc += (exp(z) * a0[m] + (s * phi1) * (gain * md->c[m])) * md->w_p[m];
+    }
+    double v = acc + md->tail_p * md->Bi * hT;
+    return PYMAX(0.0, v);
+}
+
+/* returns 1 if the plate broke away (an event), else 0 */
+int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
+                     double xtol, const fs_model *md, double *work)
+{
+    const int M = md->M;
+    double m0_hF = md->m0 * h_F;
+    double Fs = md->F_static;
+    double p0 = fs_pressure(a, 0.0, hT, md);
+    if (!(fabs(m0_hF) <= Fs * p0)) {
+        fs_start_slip(st, m0_hF);
+        return 1;
+    }
+    double kg = ceil(remaining / 0.005);
+    kg = PYMAX(4.0, kg);
+    kg = PYMIN(512.0, kg);
+    int Kg = (int)kg;
+    int k = -1;
+    for (int i = 1; i <= Kg; i++) {
+        if (fabs(m0_hF) > Fs * stuck_p(a, remaining * i / Kg, hT, md)) {
+            k = i - 1;
+            break;
+        }
+    }
+    if (k < 0) {
+        stuck_a(a, remaining * Kg / Kg, hT, md, work);  /* the grid's last point, as numpy */
+        for (int m = 0; m < M; m++)
+            a[m] = work[m];
+        st->t += remaining;
+        return 0;
+    }
+    double lo = k == 0 ? 0.0 : remaining * k / Kg;
+    double hi = remaining * (k + 1) / Kg;
+    /* _locate_breakaway */
+    double drive = fabs(m0_hF);
+    double target = Fs > 0 ? drive / Fs : 0.0;
+    double tail = md->tail_p * md->Bi * hT;
+    double guess = 0.5 * (lo + hi);
+    for (int it = 0; it < 100; it++) {
+        stuck_a(a, guess, hT, md, work);
+        double acc = 0.0;
+        for (int m = 0; m < M; m++)
+            acc += md->w_p[m] * work[m];
+        double v = acc + tail;
+        double p = PYMAX(0.0, v);
+        if (Fs * p < drive)
+            hi = guess;
+        else
+            lo = guess;
+        if (hi - lo <= xtol)
+            break;
+        double dp = 0.0;
+        for (int m = 0; m < M; m++)
+            dp += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
+        double nxt = dp != 0.0 ? guess - (p - target) / dp : 0.5 * (lo + hi);
+        if (fabs(nxt - guess) <= xtol) {
+            if (hi == guess || guess == lo)
+                nxt = guess + xtol;
+        }
+        guess = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
+    }
+    stuck_a(a, hi, hT, md, work);
+    for (int m = 0; m < M; m++)
+        a[m] = work[m];
+    st->t += hi;
+    fs_start_slip(st, m0_hF);
+    return 1;
+}
