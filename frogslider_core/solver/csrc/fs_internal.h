@@ -5,6 +5,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#ifndef FS_BUILD
+#define FS_BUILD  /* compiling the library: export the FS_API functions */
+#endif
 #include "fs_stepper.h"
 
 #if defined(__GNUC__) && !defined(_WIN32)

@@ -1,0 +1,1 @@
+"""Solver back ends of FrogSlider (cstepper: the C stepper through ctypes)."""
