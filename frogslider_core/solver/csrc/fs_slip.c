@@ -280,6 +280,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double p = fs_pressure(a, hg, hT, md);
     dg->p = p;
     dg->h = h;
+    dg->t = st->t;  /* after the step, as the reference's message */
     if (p < 0.0) {
         dg->heat_gain = hg;
         return FS_BAIL_PRESSURE;
