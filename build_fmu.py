@@ -35,14 +35,33 @@ FIGURES = ["paper_eps800.png", "fig2_stationary.png", "fig3_time_histories.png",
 RUNTIME_PARTS = ["__init__.py", "model", "solver"]
 
 
-def copy_runtime(dest: Path) -> None:
+def copy_runtime(dest: Path) -> list[str]:
+    """The runtime copied into ``dest`` (a frogslider_core folder), with the C stepper built for
+    every platform binary the FMU ships (linux64 with gcc; win64 with mingw-w64 where it is
+    installed). Returns the platforms built."""
     src = HERE / "frogslider_core"
     for part in RUNTIME_PARTS:
         if (src / part).is_dir():
-            shutil.copytree(src / part, dest / part,
-                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.dll"))
+            shutil.copytree(src / part, dest / part, ignore=shutil.ignore_patterns(
+                "__pycache__", "*.pyc", "*.so", "*.dll", "csrc"))
         else:
             shutil.copy2(src / part, dest / part)
+    sys.path.insert(0, str(HERE))
+    try:
+        from frogslider_core.solver import cstepper
+    finally:
+        sys.path.remove(str(HERE))
+    built = []
+    for target, name in (("linux64", "fsstep-linux64.so"), ("win64", "fsstep-win64.dll")):
+        if shutil.which(cstepper.COMPILERS[target]) is None:
+            print(f"warning: no {cstepper.COMPILERS[target]}: the FMU ships no {target} binary",
+                  file=sys.stderr)
+            continue
+        cstepper.build_library(dest / "solver" / name, target)
+        built.append(target)
+    if "linux64" not in built:
+        raise SystemExit("build_fmu.py: gcc is needed to build the C stepper (linux64)")
+    return built
 
 
 def fix_model_structure(xml_bytes: bytes) -> bytes:
@@ -167,8 +186,8 @@ def build(out: Path = HERE / "dist", scene_path: Path | None = None) -> Path:
         pkg = tmp / "frogslider_core"
         pkg.mkdir()
         copy_runtime(pkg)
-        (tmp / "requirements.txt").write_text(
-            "numpy>=1.24\nscipy>=1.10\n# optional, the compiled stepper (~27x faster at tol 1e-6): numba\n")
+        # the FMU's Python needs numpy only: the stepper is the C library in frogslider_core/solver
+        (tmp / "requirements.txt").write_text("numpy>=1.24\n")
         extra = [tmp / "frogslider_core", tmp / "requirements.txt"]
         if scene_path is not None:
             sys.path.insert(0, str(HERE))

@@ -126,10 +126,11 @@ class Scene:
         data.setdefault("name", name)
         return cls.from_dict(data)
 
-    def make_slider(self, **options) -> FrogSlider:
+    def make_slider(self, cls=FrogSlider, **options) -> FrogSlider:
+        """The solver of this scene (``cls``: FrogSlider, or a reference stepper of baselines/)."""
         law = make_law(self.friction) if self.friction is not None else None
-        return FrogSlider(self.params, law=law,
-                          options=SolverOptions(tol=self.tol, outputs=self.outputs, **options))
+        return cls(self.params, law=law,
+                   options=SolverOptions(tol=self.tol, outputs=self.outputs, **options))
 
 
 @dataclass

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+
+from frogslider_core.baselines.numpy_stepper import NumpyFrogSlider
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import simpson
@@ -198,8 +200,37 @@ def test_set_state_rejects_foreign_states():
     with pytest.raises(ValueError, match="other parameters"):
         FrogSlider(eps1=10.0).set_state(st)
     bad = dict(st, a=st["a"][:-1])
-    with pytest.raises(ValueError, match="malformed"):
+    with pytest.raises(ValueError, match="state.a must be a list of n_modes"):
         FrogSlider().set_state(bad)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"a": 5.0}, "state.a must be a list"),
+    ({"t": float("inf")}, "state.t must be finite"),
+    ({"t": "0"}, "state.t must be a number"),
+    ({"h_next": 0.0}, "state.h_next must be in"),
+    ({"n_steps": -1}, "state.n_steps must be an integer"),
+    ({"n_events": 1.5}, "state.n_events must be an integer"),
+    ({"direction": 0.5}, "state.direction"),
+    ({"stuck": 1}, "state.stuck must be true or false"),
+    ({"u": -1.0}, "state.u"),
+    ({"n_modes": 0}, "state.n_modes"),
+    ({"version": 1}, "another build or version"),
+    ({"trusted_inputs": [1.0]}, "state.trusted_inputs"),
+    ({"extra": 1}, "unknown field"),
+])
+def test_set_state_validates_every_field_before_applying(change, message):
+    """One schema (solver/state.py): a damaged state names the field, and nothing is applied."""
+    s = FrogSlider()
+    s.advance(1.0, 1.0, 1.0)
+    before = s.get_state()
+    with pytest.raises(ValueError, match=message):
+        s.set_state({**before, **change})
+    assert s.get_state() == before
+    missing = dict(before)
+    del missing["z"]
+    with pytest.raises(ValueError, match="lacks"):
+        s.set_state(missing)
 
 
 def test_error_converges_as_tolerance_tightens():
@@ -274,14 +305,14 @@ def test_friction_flash_refines_the_modes_and_matches_the_method_of_lines():
     assert s.outputs() == twin.outputs()
 
 
-@pytest.mark.parametrize("use_kernel", [True, False])
-def test_negative_m0_is_the_mirror_image(use_kernel):
+@pytest.mark.parametrize("path", ["C", "numpy"])
+def test_negative_m0_is_the_mirror_image(path):
     """Only the drive m0 h_F enters (12) and the stick rules: m0 < 0 with h_F > 0 is the mirror of
     m0 > 0 (zdot, z, friction change sign; p, theta do not). Before the slip direction followed
     the drive, m0 < 0 broke away along h_F, against the force: a stop and a 'reversal' into the
     same direction at every step, 1e5 events in tau 0.003 (found by the random kernel test)."""
-    a, b = FrogSlider(m0=-0.14), FrogSlider(m0=0.14)
-    a._col.use_kernel = b._col.use_kernel = use_kernel
+    cls = FrogSlider if path == "C" else NumpyFrogSlider
+    a, b = cls(m0=-0.14), cls(m0=0.14)
     for _ in range(100):
         a.advance(0.1, 1.0, 1.0)
         b.advance(0.1, 1.0, 1.0)

@@ -38,7 +38,7 @@ def test_doctor_passes_on_the_built_fmu(fmu_path, capsys):
         assert f"LD_PRELOAD={lib}" in out
     assert "links no libpython" in out and "Python C-API symbols" in out
     assert f"frogslider_core {frogslider_core.__version__}" in out and "(from the FMU's resources)" in out
-    assert "numpy>=1.24:" in out and "scipy>=1.10:" in out
+    assert "numpy>=1.24:" in out and "scipy" not in out.split("requirements")[-1]
     assert "smoke test (fmpy)" in out and "zdot = " in out
 
 

@@ -313,7 +313,7 @@ def test_lean_scene_fmu(tmp_path):
 def test_documentation_folder(fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         page = z.read("documentation/index.html").decode()
-        assert z.read("resources/requirements.txt").decode().startswith("numpy")
+        assert z.read("resources/requirements.txt").decode().split() == ["numpy>=1.24"]
     for name in OUTPUTS + ("h_F", "h_T", "Bi", "eps1"):
         assert f"<td>{name}</td>" in page
 

@@ -87,7 +87,10 @@ def dptr(arr):
     if arr.dtype.str != "<f8" or not arr.flags.c_contiguous:
         raise TypeError(f"need a C-contiguous float64 array, got {arr.dtype} "
                         f"(contiguous: {arr.flags.c_contiguous})")
-    return arr.ctypes.data_as(_PD)
+    # a cast of the address, not arr.ctypes.data_as: that one ties the pointer and the array in
+    # a reference cycle per call (garbage until the cycle collector runs); callers keep the
+    # arrays alive
+    return ctypes.cast(arr.ctypes.data, _PD)
 
 
 # ------------------------------------------------------------------ laws
@@ -187,7 +190,7 @@ def load(path: str | os.PathLike | None = None):
         found = [HERE / n for n in library_names() if (HERE / n).is_file()]
         if not found:
             raise ImportError(f"frogslider C stepper not built: none of {', '.join(library_names())}"
-                              f" in {HERE} (build it with cstepper.build_library)")
+                              f" in {HERE}: run `pip install -e .` (needs a C compiler) or `python build_fmu.py`")
         lib = _open(found[0])
         _lib = lib
         return lib

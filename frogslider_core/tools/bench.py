@@ -580,8 +580,8 @@ def run_fmu_child(cfg: Config, verbose: bool) -> dict:
 def profile_core(scene: Scene, out_dir: Path) -> dict:
     """cProfile of one run of the scene on the core's numpy reference path (the compiled
     stepper is one opaque call to cProfile); writes profile.txt, returns a summary."""
-    slider = scene.make_slider()
-    slider._col.use_kernel = False
+    from ..baselines.numpy_stepper import NumpyFrogSlider
+    slider = scene.make_slider(cls=NumpyFrogSlider)
     pr = cProfile.Profile()
     c0 = time.process_time()
     pr.enable()
@@ -706,14 +706,14 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         sc = replace(scene, tol=tol)
         measure("core", "tol", tol, lambda: simulate(sc), lambda r: r.values, core_stats)
 
-    # --- the same on the numpy reference path (what runs without numba) -----------------------
+    # --- the same on the numpy reference of the stepper (baselines.numpy_stepper) ---------------
+    from ..baselines.numpy_stepper import NumpyFrogSlider
+
     def reference_path(sc):
-        sl = sc.make_slider()
-        sl._col.use_kernel = False
-        return simulate(sc, slider=sl)
+        return simulate(sc, slider=sc.make_slider(cls=NumpyFrogSlider))
     for tol in cfg.core_tols:
         sc = replace(scene, tol=tol)
-        measure("core, numpy path (no numba)", "tol", tol, lambda: reference_path(sc),
+        measure("core, numpy reference", "tol", tol, lambda: reference_path(sc),
                 lambda r: r.values, core_stats)
 
     # --- a lean scene: only zdot and p asked for (build_fmu.py --scene); the mode count and the
@@ -820,10 +820,9 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
 
 
 def _kernel_state() -> str:
-    """Which path the core runs (frogslider_core.solver.kernel: the optional numba stepper)."""
-    from ..solver import kernel
-    return ("compiled stepper (numba)" if kernel.stepper() is not None else "numpy path") + \
-        f" (FROGSLIDER_NUMBA={os.environ.get('FROGSLIDER_NUMBA', 'unset')})"
+    """Which stepper the core runs: the C library it loaded."""
+    from ..solver import cstepper
+    return f"C stepper {cstepper.load()._name}"
 
 
 def _git_state() -> str:
@@ -1134,7 +1133,7 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
                                  if "max_ratio" in fl else "."), ""]
     pr = R.get("profile")
     if pr:
-        plain = [r for r in _family(R, "core, numpy path (no numba)") if r["value"] == 1e-6]
+        plain = [r for r in _family(R, "core, numpy reference") if r["value"] == 1e-6]
         L += profile_section(pr, plain[0]["cpu"] if plain else None)
     (out_dir / "bench.md").write_text("\n".join(L) + "\n")
     (out_dir / "bench.json").write_text(json.dumps(_jsonable(R), indent=1, allow_nan=True))
@@ -1143,7 +1142,7 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
 def profile_section(pr, plain=None) -> list[str]:
     un = f", {plain:.3g} s without it" if plain else ""
     L = ["## Profile of the core's numpy path (cProfile, scene at default tol)", "",
-         "The profile that led to the compiled stepper (stepper_kernel.py): on the numpy path "
+         "The profile that led to the compiled stepper (solver/csrc): on the numpy reference "
          "nearly all time is Python and small-array numpy glue around the collocation solves. "
          "The compiled stepper runs the same steps in one call (see `core` against `core, numpy "
          "path` in the table above).", "",

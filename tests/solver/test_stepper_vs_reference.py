@@ -1,31 +1,30 @@
-"""The compiled stepper (numba: stepper_kernel.run_intervals) and the numpy reference path.
+"""The C stepper (solver/csrc, the product) against its numpy reference (baselines.numpy_stepper).
 
-The reference path (``use_kernel = False``: slider._run, collocation._newton) is what the rest of
-the suite checks against closed forms and the independent method of lines; here the compiled path
-must take the same steps (same step and event counts, values to round-off), hand every unusual
-interval back to the reference path, and keep the error contract (state untouched on error).
+The rest of the suite checks the product against closed forms and the independent method of
+lines; here the two readings of the method must take the same steps (same step and event counts,
+values to round-off), refine the modes at the same point of a flash, and keep the error contract
+(state untouched on error).
 """
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated
+from frogslider_core import Coulomb, FrogSlider, SolverError, Tabulated, UserLaw
 
-from frogslider_core.solver import kernel
+from frogslider_core.baselines.numpy_stepper import NumpyFrogSlider
 from frogslider_core.scene import Scene, simulate
 
-pytestmark = pytest.mark.skipif(kernel.stepper() is None,
-                                reason="numba not installed or disabled (FROGSLIDER_NUMBA=0)")
+PATHS = {"C": FrogSlider, "numpy": NumpyFrogSlider}
 
 NAMES = ("z", "zdot", "p", "theta", "theta_center", "friction")
 
 
-def loop(slider, use_kernel, inputs, dt):
+def loop(slider, inputs, dt):
     """advance(dt) per entry of inputs [(h_F, h_T), ...] and the outputs after each."""
-    slider._col.use_kernel = use_kernel
     out = []
     for h_F, h_T in inputs:
         slider.advance(dt, h_F, h_T)
@@ -53,9 +52,9 @@ def test_compiled_and_reference_paths_agree(name, tol):
     kw, inputs, dt, n = SCENARIOS[name]
     seq = [inputs(k) for k in range(n)]
     sa = FrogSlider(**kw, options={"tol": tol})
-    sb = FrogSlider(**kw, options={"tol": tol})
-    a = loop(sa, True, seq, dt)
-    b = loop(sb, False, seq, dt)
+    sb = NumpyFrogSlider(**kw, options={"tol": tol})
+    a = loop(sa, seq, dt)
+    b = loop(sb, seq, dt)
     scale = 1.0 + np.max(np.abs(b), axis=0)
     assert np.max(np.abs(a - b) / scale) < 1e-10
     ga, gb = sa.get_state(), sb.get_state()
@@ -79,26 +78,44 @@ def test_compiled_and_reference_paths_agree_on_random_cases(Bi, gamma, eps1, m0,
            for k in range(n)]
     kw = dict(Bi=Bi, gamma=gamma, eps1=eps1, m0=m0, f_v=f_v)
     opts = {"tol": 1e-6, "p_max": 1e4}
-    sa, sb = FrogSlider(**kw, options=opts), FrogSlider(**kw, options=opts)
+    sa, sb = FrogSlider(**kw, options=opts), NumpyFrogSlider(**kw, options=opts)
     try:
-        a = loop(sa, True, seq, dt)
+        a = loop(sa, seq, dt)
     except SolverError as e:  # then the reference path must fail the same way
         with pytest.raises(SolverError):
-            loop(sb, False, seq, dt)
+            loop(sb, seq, dt)
         return
-    b = loop(sb, False, seq, dt)
+    b = loop(sb, seq, dt)
     scale = 1.0 + np.max(np.abs(b), axis=0)
     assert np.max(np.abs(a - b) / scale) < 1e-4
     assert sa.modes.n_modes == sb.modes.n_modes
 
 
-def test_coulomb_law_compiled_and_tabulated_law_reference():
+@pytest.mark.parametrize("law", [Coulomb(0.09), Tabulated([0.0, 10.0, 100.0], [0.09, 0.07, 0.06]),
+                                 UserLaw(lambda u: 0.05 + 0.04 / (1.0 + u))],
+                         ids=["coulomb", "table", "callable"])
+def test_every_law_runs_in_c_like_the_reference(law):
+    """Coulomb (a Stribeck law), a table (in C) and a Python callable (called back from C)."""
     seq = [(1.0, 1.0)] * 200
-    a = loop(FrogSlider(eps1=800.0, law=Coulomb(0.09)), True, seq, 0.05)
-    b = loop(FrogSlider(eps1=800.0, law=Coulomb(0.09)), False, seq, 0.05)
+    sa, sb = FrogSlider(eps1=800.0, law=law), NumpyFrogSlider(eps1=800.0, law=law)
+    a, b = loop(sa, seq, 0.05), loop(sb, seq, 0.05)
     assert np.max(np.abs(a - b) / (1 + np.abs(b))) < 1e-10
-    tab = FrogSlider(eps1=800.0, law=Tabulated([0.0, 10.0, 100.0], [0.09, 0.07, 0.06]))
-    assert tab._stepper() is None  # other laws run on the reference path
+    assert sa.get_state()["n_steps"] == sb.get_state()["n_steps"]
+
+
+def test_a_failing_callable_law_raises_its_error_with_the_state_kept():
+    def law(u):
+        if u > 5.0:
+            raise ValueError(f"law undefined at u = {u}")
+        return 0.09
+    s = FrogSlider(eps1=800.0, law=UserLaw(law))
+    before = s.get_state()
+    with pytest.raises(ValueError, match="law undefined"):
+        s.advance(1.0, 1.0, 1.0)
+    assert s.get_state() == before
+    neg = FrogSlider(eps1=800.0, law=UserLaw(lambda u: 0.09 - 0.01 * u))  # < 0 past u = 9
+    with pytest.raises(ValueError, match="negative or non-finite"):
+        neg.advance(1.0, 1.0, 1.0)
 
 
 def test_advance_batch_is_the_advance_loop():
@@ -111,9 +128,8 @@ def test_advance_batch_is_the_advance_loop():
     h_T = rng.choice([1.0, 0.0, 2.0], n)
     record = rng.random(n) < 0.7
     h_F_out = np.roll(h_F, -1)
-    for use_kernel in (True, False):
-        sa, sb = FrogSlider(eps1=800.0), FrogSlider(eps1=800.0)
-        sa._col.use_kernel = sb._col.use_kernel = use_kernel
+    for path, cls in PATHS.items():
+        sa, sb = cls(eps1=800.0), cls(eps1=800.0)
         rec = sa.advance_batch(dt, h_F, h_T, record, h_F_out)
         rows = []
         for i in range(n):
@@ -121,49 +137,46 @@ def test_advance_batch_is_the_advance_loop():
             if record[i]:
                 rows.append(sb.outputs(h_F=h_F_out[i]))
         for k in rec:
-            assert np.array_equal(rec[k], [r[k] for r in rows]), (use_kernel, k)
+            assert np.array_equal(rec[k], [r[k] for r in rows]), (path, k)
         assert sa.get_state() == sb.get_state()
 
 
 def test_simulate_uses_the_batch_and_matches_the_reference_path():
     sc = Scene.builtin("paper_eps800")
     fast = simulate(sc)
-    ref_slider = sc.make_slider()
-    ref_slider._col.use_kernel = False
-    ref = simulate(sc, slider=ref_slider)
+    ref = simulate(sc, slider=sc.make_slider(cls=NumpyFrogSlider))
     for n in NAMES:
         assert np.max(np.abs(fast[n] - ref[n])) < 1e-10 * (1 + np.max(np.abs(ref[n]))), n
     assert np.array_equal(fast["stuck"], ref["stuck"])
     assert fast.stats == ref.stats
 
 
-def test_flash_is_handed_back_and_refined_like_the_reference():
-    """The friction flash of extremes 'flash_reclose_viscous' needs a mode refinement: the compiled
-    loop hands the interval back, the reference path refines, the compiled loop goes on."""
+def test_flash_is_refined_where_the_reference_refines():
+    """The friction flash of extremes 'flash_reclose_viscous' needs a mode refinement: the C
+    stepper hands the interval back at the point where the modes fall short, the solver doubles
+    them there and the C stepper resumes, exactly where the reference refines."""
     kw = dict(eps1=1e5, gamma=132.0, f_v=0.1)
     seq = [(1.0, -1.0 if k < 20 else 1.0) for k in range(40)]
-    sa, sb = FrogSlider(**kw), FrogSlider(**kw)
-    a = loop(sa, True, seq, 0.05)
-    b = loop(sb, False, seq, 0.05)
+    sa, sb = FrogSlider(**kw), NumpyFrogSlider(**kw)
+    a = loop(sa, seq, 0.05)
+    b = loop(sb, seq, 0.05)
     assert sa.modes.n_modes == sb.modes.n_modes > FrogSlider(**kw).modes.n_modes
     assert np.max(np.abs(a - b) / (1 + np.max(np.abs(b), axis=0))) < 1e-9
     assert a[29, NAMES.index("p")] == pytest.approx(49757, rel=1e-3)  # tau = 1.5
 
 
-@pytest.mark.parametrize("use_kernel", [True, False])
-def test_errors_keep_the_state_in_both_paths(use_kernel):
+@pytest.mark.parametrize("path", sorted(PATHS))
+def test_errors_keep_the_state_in_both_paths(path):
     """A runaway (p > p_max) and the event cap: SolverError, the state as before the call (a
     batch keeps the intervals it completed)."""
-    s = FrogSlider()
-    s._col.use_kernel = use_kernel
+    s = PATHS[path]()
     s.advance(5.0, 1.0, 1.0)
     before = s.get_state()
     with pytest.raises(SolverError, match="p_max"):
         s.advance(5.0, 1e6, 1.0)
     assert s.get_state() == before
     # events of the scene near tau = 0, 2.3, 3.x, 6.x, 7.x, 10.x, 11.x: one per unit interval
-    capped = FrogSlider(options={"max_events": 1})
-    capped._col.use_kernel = use_kernel
+    capped = PATHS[path](options={"max_events": 1})
     for _ in range(4):
         capped.advance(1.0, 1.0, 1.0)
     with pytest.raises(SolverError, match=r"interval 2 .*max_events"):
@@ -183,24 +196,30 @@ def test_advance_batch_rejects_bad_input_by_name_and_index():
     assert s.time == 0.0
 
 
-def test_kernel_cache_falls_back_to_the_temp_folder(tmp_path):
-    """A host without a writable home (XDG cache unusable) still caches the compiled stepper,
-    in the temp folder, and runs the same numbers."""
+def test_nothing_is_compiled_at_run_time_and_a_missing_library_is_one_line(tmp_path):
+    """The stepper is a prebuilt library (pip install / build_fmu.py build it): importing and
+    running the core in a fresh process loads it, compiles nothing and imports no numba or
+    scipy; a copy of the solver without its library says so in one line."""
     import json
-    import os
+    import shutil
     import subprocess
     import sys
-    blocker = tmp_path / "not_a_dir"
-    blocker.write_text("")
-    env = {**os.environ, "XDG_CACHE_HOME": str(blocker), "TMPDIR": str(tmp_path)}
-    code = ("import json; from frogslider_core import FrogSlider; from frogslider_core.solver import kernel; "
-            "s = FrogSlider(); s.advance(3.0); "
-            "print(json.dumps([kernel.stepper() is not None, s.outputs()['p']]))")
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                       timeout=600)
+    code = ("import json, sys; from frogslider_core import FrogSlider; s = FrogSlider(); "
+            "s.advance(3.0); print(json.dumps([s.outputs()['p'], "
+            "sorted(m for m in ('numba', 'scipy') if m in sys.modules)]))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    compiled, p = json.loads(r.stdout.splitlines()[-1])
+    p, heavy = json.loads(r.stdout.splitlines()[-1])
     ref = FrogSlider()
     ref.advance(3.0)
-    assert compiled and p == ref.outputs()["p"]
-    assert list(tmp_path.glob("frogslider-*/frogslider/kernel-*/frogslider_stepper_kernel.py"))
+    assert p == ref.outputs()["p"] and heavy == []
+    # the package without its library
+    import frogslider_core
+    pkg = tmp_path / "frogslider_core"
+    shutil.copytree(Path(frogslider_core.__file__).parent, pkg,
+                    ignore=shutil.ignore_patterns("*.so", "*.dll", "__pycache__"))
+    r = subprocess.run([sys.executable, "-c", "from frogslider_core import FrogSlider; FrogSlider()"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert r.returncode != 0
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("ImportError: frogslider C stepper not built") and "pip install" in last
