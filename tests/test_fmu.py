@@ -89,9 +89,9 @@ def test_model_description_is_clean(fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         names = z.namelist()
     # the FMU carries the model and the solver, not the analysis, baselines or tools
-    assert "resources/frogslider_core/solver/stepper.py" in names
-    assert "resources/frogslider_core/model/thermal_modes.py" in names
-    assert not any(n.startswith(tuple(f"resources/frogslider_core/{d}/" for d in
+    assert "resources/frogslider_fmu/frogslider_core/solver/stepper.py" in names
+    assert "resources/frogslider_fmu/frogslider_core/model/thermal_modes.py" in names
+    assert not any(n.startswith(tuple(f"resources/frogslider_fmu/frogslider_core/{d}/" for d in
                                       ("analysis", "baselines", "tools", "cli"))) for n in names)
 
 

@@ -112,6 +112,17 @@ class FrogSlider:
             self._set_modes(a.size)
         self._st, self._a = st, a
 
+    def checkpoint(self):
+        """A cheap in-memory snapshot of the state (for ``rollback``; not JSON)."""
+        return state.copy(self._st), self._a.copy(), self.modes.n_modes
+
+    def rollback(self, cp) -> None:
+        """Back to a ``checkpoint`` of this solver."""
+        st, a, n = cp
+        if n != self.modes.n_modes:
+            self._set_modes(n)
+        self._st, self._a = state.copy(st), a.copy()
+
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""
         new = object.__new__(type(self))

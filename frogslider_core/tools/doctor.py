@@ -14,7 +14,7 @@ Checks, each [ok], [warn] or [FAIL]; exit status 0 when nothing failed, else 1:
   Python             the interpreter whose environment the FMU will use (--python, default
                      $FROGSLIDER_DOCTOR_PYTHON or this one), its shared libpython
   non-Python host    the LD_PRELOAD / PYTHONHOME / PYTHONPATH line such a host needs
-  imports            numpy, scipy, frogslider_core (from the FMU's resources), pythonfmu and
+  imports            numpy, frogslider_core (from the FMU's resources), pythonfmu and
                      the slave module, in that Python with the resources first on sys.path
   imports (embedded) the same under the environment of the line above, as a C host sees them
   requirements       resources/requirements.txt against that Python's installed packages
@@ -98,9 +98,16 @@ import importlib, json, sys, traceback
 resources, slave, reqs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 sys.path.insert(0, resources)  # what pythonfmu does at fmi2Instantiate
 out = {"modules": {}, "requirements": []}
-for name in ["numpy", "scipy", "frogslider_core", "pythonfmu", slave]:
+def load(name):
+    if name != "frogslider_core":
+        return importlib.import_module(name)
+    # the FMU's own core, loaded as the entry module does at fmi2Instantiate
+    cls = importlib.import_module(slave)._implementation({"resources": resources,
+                                                          "instance_name": "doctor"})
+    return sys.modules[cls.__module__.rsplit(".", 2)[0] + ".frogslider_core"]
+for name in ["numpy", "pythonfmu", slave, "frogslider_core"]:
     try:
-        m = importlib.import_module(name)
+        m = load(name)
         out["modules"][name] = {"ok": True, "version": getattr(m, "__version__", None),
                                 "file": getattr(m, "__file__", None)}
     except BaseException as e:
@@ -372,7 +379,7 @@ def _import_check(cmd, env, info, title) -> tuple[Check, dict | None]:
         if not m["ok"]:
             status = FAIL
             details.append(f"{name}: MISSING - {m['error']}")
-            if name == info["slave"]:
+            if name in (info["slave"], "frogslider_core"):
                 details.append("  pythonfmu would fail at fmi2Instantiate (some masters do not "
                                "report it)")
             continue

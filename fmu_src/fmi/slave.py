@@ -1,0 +1,367 @@
+"""The base slave of every FrogSlider FMU: the never-raise policy and all-or-nothing calls.
+
+pythonfmu 0.7 turns a Python exception into fmi2Fatal and leaves the embedded interpreter broken
+(later calls crash the host), and a do_step returning False only means fmi2Discard. So no call
+here ever raises: a problem is logged with status fmi2Error and the call returns normally; the
+native status shim (fmu_src/native) returns the worst status logged during the call. The call
+order (the FMI state machine), the time of each doStep and the FMU-state handles are checked by
+the shim; what is checked here is what only the model knows: values, units, ranges, states.
+
+Every call that changes something validates everything first and then applies it at once: a
+multi-variable fmi2SetReal with one bad value changes nothing, a rejected FMU state changes
+nothing, a failed or non-finite doStep leaves the state as it was.
+
+A model subclasses ``Slave`` with ``VARIABLES`` (fmi.variables.Var) and implements
+``check_parameters(values) -> error or None``, ``make_core(values)``, ``advance(core, dt)`` and
+``outputs(core) -> dict``; the core is a ``frogslider_core.FrogSlider`` (time, checkpoint,
+rollback, get_state, set_state).
+"""
+from __future__ import annotations
+
+import json
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.variables import Boolean, Real
+
+from . import variables as fv
+
+# serialized: MAGIC, the build id and a newline, then the JSON payload (never starts with 0x00)
+STATE_MAGIC = b"FROGSLIDER-FMU-STATE\n"
+_CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
+              "parameter": Fmi2Causality.parameter}
+_VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
+                "fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable}
+_INITIAL = {"exact": Fmi2Initial.exact, "calculated": Fmi2Initial.calculated}
+
+
+class FmuState:
+    """A (validated) FMU state: its serialized bytes and the decoded payload."""
+
+    def __init__(self, payload: dict, data: bytes | None = None):
+        self.payload = payload
+        self.data = data if data is not None else (
+            STATE_MAGIC + str(payload["build"]).encode("ascii") + b"\n"
+            + json.dumps(payload, separators=(",", ":"), allow_nan=False).encode())
+
+    def to_bytes(self) -> bytes:
+        return self.data
+
+
+class RejectedState:
+    """Bytes that are no state of this FMU: serializes to 0x00 + the reason, which the shim's
+    fmi2DeSerializeFMUstate reports as fmi2Error (pythonfmu calls the deserializer on the class,
+    where nothing can be logged)."""
+
+    def __init__(self, reason: str):
+        self.reason = reason
+
+    def to_bytes(self) -> bytes:
+        return b"\x00" + self.reason.encode("utf-8", "replace")
+
+
+def decode_state(data: bytes, model: str, build: str):
+    """FmuState, or RejectedState naming what is wrong (format, another model or build)."""
+    if not isinstance(data, (bytes, bytearray)) or not data:
+        return RejectedState("fmi2DeSerializeFMUstate: no bytes")
+    data = bytes(data)
+    if not data.startswith(STATE_MAGIC):
+        return RejectedState(f"fmi2DeSerializeFMUstate: not a FrogSlider FMU state ({len(data)} "
+                             f"bytes, no header)")
+    try:
+        payload = json.loads(data[len(STATE_MAGIC):].split(b"\n", 1)[1].decode("utf-8"))
+    except (IndexError, UnicodeDecodeError, ValueError) as e:
+        return RejectedState(f"fmi2DeSerializeFMUstate: damaged state ({e})")
+    if not isinstance(payload, dict):
+        return RejectedState("fmi2DeSerializeFMUstate: damaged state (not an object)")
+    if payload.get("model") != model or payload.get("build") != build:
+        return RejectedState(
+            f"fmi2DeSerializeFMUstate: the state is of {payload.get('model')!r} build "
+            f"{payload.get('build')!r}; this FMU is {model!r} build {build!r}")
+    return FmuState(payload, data)
+
+
+class Slave(Fmi2Slave):
+    """Variables from ``VARIABLES``; every call validated, applied all or nothing, never raising."""
+
+    VARIABLES: tuple = ()
+    MODEL: str = ""
+    BUILD: str = "dev"        # the build id (build_fmu.py: a hash of the code the FMU carries)
+    author = "FrogSlider developers"
+    license = "MIT"
+    copyright = "Copyright (c) 2026 FrogSlider developers"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = self.MODEL  # pythonfmu names the model after the class
+        self.variables = self.declared_variables()
+        self._by_name = {v.name: v for v in self.variables}
+        self.values = {v.name: v.start for v in self.variables if v.causality != "output"}
+        self._core = None     # built at exitInitializationMode; parameters fixed from then on
+        self._cache = None    # (key, outputs)
+        self._t0 = 0.0        # the master's start time
+        self._tolerance = None
+        for v in self.variables:
+            cls = Boolean if v.type == "Boolean" else Real
+            self.register_variable(cls(
+                v.name, causality=_CAUSALITY[v.causality],
+                variability=_VARIABILITY[v.variability],
+                initial=_INITIAL.get(v.initial), description=v.description,
+                getter=self._getter(v), setter=None if v.causality == "output" else
+                (lambda x, _n=v.name: None)))  # writes go through set_real (all or nothing)
+
+    # ---------------------------------------------------------------- declarations
+    def declared_variables(self):
+        """The variables of this instance (a lean scene FMU exposes fewer)."""
+        return self.VARIABLES
+
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {})
+        # class attributes: Fmi2Slave.__init__ sets instance attributes of these names to None
+        return fv.complete(root, self.variables, type(self).license, type(self).copyright)
+
+    # ---------------------------------------------------------------- model hooks
+    def check_parameters(self, values: dict) -> str | None:
+        raise NotImplementedError
+
+    def check_inputs(self, values: dict) -> str | None:
+        return None
+
+    def make_core(self, values: dict):
+        raise NotImplementedError
+
+    def advance(self, core, dt: float) -> None:
+        raise NotImplementedError
+
+    def outputs(self, core) -> dict:
+        raise NotImplementedError
+
+    def fmu_time(self, core) -> float:
+        """The core's time in the FMU's time unit, from the start of the experiment."""
+        return core.time
+
+    def core_state(self, core) -> dict:
+        return core.get_state()
+
+    def restore_core(self, values: dict, payload) -> object:
+        core = self.make_core(values)
+        core.set_state(payload)
+        return core
+
+    # ---------------------------------------------------------------- errors
+    def fail(self, msg: str) -> None:
+        """Report an error without raising; returns None."""
+        self.log(msg, Fmi2Status.error)
+
+    def _names(self, vrs):
+        return [self.vars[v].name if v in self.vars else f"#{v}" for v in vrs]
+
+    # ---------------------------------------------------------------- outputs
+    def _current_outputs(self):
+        """The outputs now (None, with an error logged, when they cannot be computed)."""
+        core = self._core
+        if core is None:  # before initialization: the initial state for the current values
+            error = self.check_parameters(self.values)
+            if error:
+                return self.fail(error)
+            try:
+                core = self.make_core(self.values)
+            except (ValueError, ArithmeticError, RuntimeError) as e:
+                return self.fail(str(e))
+        key = (id(core), core.time, tuple(self.values[v.name] for v in self.variables
+                                          if v.causality == "input"))
+        if self._cache is None or self._cache[0] != key:
+            try:
+                out = self.outputs(core)
+            except (ValueError, ArithmeticError, RuntimeError) as e:
+                return self.fail(f"outputs: {type(e).__name__}: {e}")
+            bad = [k for k, x in out.items() if not isinstance(x, bool) and not math.isfinite(x)]
+            if bad:
+                return self.fail(f"outputs {bad} are not finite ({ {k: out[k] for k in bad} })")
+            self._cache = (key, out)
+        return self._cache[1]
+
+    def _getter(self, v: fv.Var):
+        if v.causality == "output":
+            default = False if v.type == "Boolean" else 0.0
+
+            def get():
+                out = self._current_outputs()
+                return default if out is None else out[v.name]  # never NaN: the call errs
+            return get
+        return lambda: self.values[v.name]
+
+    # ---------------------------------------------------------------- typed access
+    def get_real(self, vrs):
+        return self._get("GetReal", "Real", vrs, 0.0)
+
+    def get_boolean(self, vrs):
+        return self._get("GetBoolean", "Boolean", vrs, False)
+
+    def get_integer(self, vrs):
+        return self._get("GetInteger", "Integer", vrs, 0)
+
+    def get_string(self, vrs):
+        return self._get("GetString", "String", vrs, "")
+
+    def _get(self, call, kind, vrs, default):
+        out = []
+        for vr in vrs:
+            var = self.vars.get(vr)
+            if var is None or type(var).__name__ != kind:
+                self.fail(f"fmi2{call}: value reference {vr} is "
+                          + (f"{var.name}, a {type(var).__name__}" if var else "unknown"))
+                return [default] * len(vrs)
+            out.append(var.getter())
+        return out
+
+    def set_real(self, vrs, values):
+        self._set("SetReal", "Real", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("SetBoolean", "Boolean", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("SetInteger", "Integer", vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("SetString", "String", vrs, values)
+
+    def _set(self, call, kind, vrs, values):
+        """All or nothing: every value checked (type, finiteness, range, when it may be set),
+        then the parameters as a whole, and only then applied."""
+        staged = dict(self.values)
+        for vr, x in zip(vrs, values):
+            var = self.vars.get(vr)
+            decl = self._by_name.get(var.name) if var is not None else None
+            if var is None or type(var).__name__ != kind:
+                return self.fail(f"fmi2{call}: value reference {vr} is "
+                                 + (f"{var.name}, a {type(var).__name__}" if var else "unknown"))
+            if decl.causality == "output":
+                return self.fail(f"fmi2{call}: {decl.name} is an output (read only)")
+            if decl.causality == "parameter" and self._core is not None:
+                return self.fail(f"parameter {decl.name} is fixed after initialization "
+                                 f"(tried {decl.name} = {x!r})")
+            x = float(x)
+            error = decl.bounds_error(x)
+            if error:
+                return self.fail(f"fmi2{call}: {error}")
+            staged[decl.name] = x
+        if any(self._by_name[self.vars[vr].name].causality == "parameter" for vr in vrs):
+            error = self.check_parameters(staged)
+            if error:
+                return self.fail(f"fmi2{call}: {error}")
+        error = self.check_inputs(staged)
+        if error:
+            return self.fail(f"fmi2{call}: {error}")
+        self.values = staged
+
+    # ---------------------------------------------------------------- FMI calls
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
+            return self.fail(f"fmi2SetupExperiment: tolerance must be finite and > 0, got "
+                             f"{tolerance!r}")
+        if not math.isfinite(start_time or 0.0):
+            return self.fail(f"fmi2SetupExperiment: startTime must be finite, got {start_time!r}")
+        self._t0 = float(start_time or 0.0)
+        # the solver's tolerance range (SolverOptions): a master's request is clipped to it
+        self._tolerance = None if tolerance is None else min(max(float(tolerance), 1e-13), 1e-2)
+
+    def exit_initialization_mode(self):
+        error = self.check_parameters(self.values)
+        if error:
+            return self.fail(error)
+        try:
+            core = self.make_core(self.values)
+        except (ValueError, ArithmeticError, RuntimeError) as e:
+            return self.fail(str(e))
+        self._core, self._cache = core, None
+        if self._current_outputs() is None:  # e.g. a Bi so small the modes overflow
+            self._core = None
+
+    def do_step(self, current_time, step_size):
+        # Always True: after fail() the shim returns fmi2Error (False would mean fmi2Discard).
+        core = self._core
+        if core is None:
+            self.fail("fmi2DoStep called before initialization")
+            return True
+        if not (math.isfinite(step_size) and step_size >= 0.0):
+            self.fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
+            return True
+        t = self._t0 + self.fmu_time(core)
+        if not abs(current_time - t) <= 1e-9 * max(1.0, abs(t)):  # (NaN fails too)
+            self.fail(f"fmi2DoStep at currentCommunicationPoint = {current_time!r}, but the FMU "
+                      f"is at t = {t!r}")
+            return True
+        error = self.check_inputs(self.values)
+        if error:
+            self.fail(f"fmi2DoStep: {error}")
+            return True
+        before = core.checkpoint()
+        try:
+            self.advance(core, step_size)
+        except Exception as e:  # noqa: BLE001 - any escape would be fmi2Fatal and a broken host
+            self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
+                      f"{type(e).__name__}: {e}")
+            return True
+        self._cache = None
+        if self._current_outputs() is None:  # non-finite: the step is taken back
+            core.rollback(before)
+            self._cache = None
+            self.fail(f"doStep from t = {current_time!r} by {step_size!r} taken back: the "
+                      f"outputs would not be finite (inputs {self._inputs()})")
+        return True
+
+    def _inputs(self) -> dict:
+        return {v.name: self.values[v.name] for v in self.variables if v.causality == "input"}
+
+    # ---------------------------------------------------------------- FMU state
+    def _get_fmu_state(self):
+        return FmuState({"model": self.MODEL, "build": self.BUILD, "values": self.values,
+                         "t0": self._t0, "tolerance": self._tolerance,
+                         "core": None if self._core is None else self.core_state(self._core)})
+
+    def _set_fmu_state(self, state):
+        """All or nothing: the whole state is checked and the new core built before anything
+        of this instance changes."""
+        if isinstance(state, RejectedState):
+            return self.fail(state.reason)
+        if not isinstance(state, FmuState):
+            return self.fail(f"fmi2SetFMUstate: not an FMU state ({type(state).__name__})")
+        p = state.payload
+        try:
+            if p.get("model") != self.MODEL or p.get("build") != self.BUILD:
+                raise ValueError(f"the state is of {p.get('model')!r} build {p.get('build')!r}; "
+                                 f"this FMU is {self.MODEL!r} build {self.BUILD!r}")
+            values, t0, tol = p["values"], p["t0"], p["tolerance"]
+            if not isinstance(values, dict) or set(values) != set(self.values):
+                raise ValueError("its variables are not this FMU's")
+            for name, x in values.items():
+                if isinstance(x, bool) or not isinstance(x, (int, float)):
+                    raise ValueError(f"{name} = {x!r} is not a number")
+                error = self._by_name[name].bounds_error(float(x))
+                if error:
+                    raise ValueError(error)
+            values = {k: float(x) for k, x in values.items()}
+            if not (isinstance(t0, (int, float)) and math.isfinite(t0)):
+                raise ValueError(f"t0 = {t0!r}")
+            if tol is not None and not (isinstance(tol, (int, float)) and 1e-13 <= tol <= 1e-2):
+                raise ValueError(f"tolerance = {tol!r}")
+            error = self.check_parameters(values) or self.check_inputs(values)
+            if error:
+                raise ValueError(error)
+            if (p["core"] is None) != (self._core is None):
+                raise ValueError("it was taken " + ("before" if p["core"] is None else "after")
+                                 + " initialization, this instance is "
+                                 + ("not " if self._core is None else "") + "initialized")
+            saved = self._tolerance
+            self._tolerance = tol  # make_core reads it
+            try:
+                core = None if p["core"] is None else self.restore_core(values, p["core"])
+            finally:
+                self._tolerance = saved
+        except (KeyError, TypeError, ValueError, ArithmeticError, RuntimeError) as e:
+            return self.fail(f"fmi2SetFMUstate: state rejected: {e}")
+        self.values, self._t0, self._tolerance = values, float(t0), tol
+        self._core, self._cache = core, None
