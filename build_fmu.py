@@ -3,8 +3,10 @@
 pythonfmu packs fmu_src/FrogSlider.py with frogslider_core; this script then
 - completes the modelDescription that pythonfmu 0.7 leaves unfinished (ModelStructure: Outputs
   dependencies and InitialUnknowns), so that fmpy's validate_fmu reports nothing;
-- puts the status shim (fmu_src/native/fmi2_status_shim.c, compiled with gcc) in front of
-  pythonfmu's Linux binary, so that errors are fmi2Error instead of fmi2Fatal;
+- puts the FMI 2.0 shim (fmu_src/native/fmi2_status_shim.c, compiled by fmu_src/native/build.py:
+  gcc for linux64, MinGW-w64 for win64) in front of pythonfmu's binaries, so that errors are
+  fmi2Error instead of fmi2Fatal, illegal call sequences and arguments are fmi2Error, and FMU
+  states are checked (without MinGW-w64 the FMU has no win64 binary);
 - adds documentation/index.html (the model, every variable, the figures).
 With --scene, the FMU is a lean scene FMU: the scene's parameters are fixed and only the scene's
 outputs exist (and are computed).
@@ -78,19 +80,14 @@ def fix_model_structure(xml_bytes: bytes) -> bytes:
     return parseString(ET.tostring(root, "utf-8")).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def compile_status_shim() -> bytes | None:
-    """The shim as a shared object, or None (with a warning) where no C compiler exists."""
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        print("warning: no C compiler: FrogSlider.fmu keeps pythonfmu's binary, whose errors "
-              "are fmi2Fatal", file=sys.stderr)
-        return None
-    src = HERE / "fmu_src" / "native" / "fmi2_status_shim.c"
-    with tempfile.TemporaryDirectory() as tmpd:
-        so = Path(tmpd) / "shim.so"
-        subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", str(so),
-                        str(src), "-ldl", "-lpthread"], check=True)
-        return so.read_bytes()
+def compile_status_shim(target: str) -> bytes | None:
+    """The shim (fmu_src/native/build.py) for target, or None (with a warning on stderr)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("frogslider_native_build",
+                                                  HERE / "fmu_src" / "native" / "build.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.compile_shim(target)
 
 
 def documentation(md_xml: bytes, scene_name: str | None) -> dict[str, bytes]:
@@ -140,22 +137,34 @@ state.</p>
 
 
 def finish_fmu(fmu: Path, scene_name: str | None) -> None:
-    """One pass over the zip: model structure, status shim, documentation."""
-    shim = compile_status_shim() if sys.platform.startswith("linux") else None
-    inner = "binaries/linux64/FrogSlider.so"
+    """One pass over the zip: model structure, status shims, documentation.
+
+    Each platform's pythonfmu library becomes <id>_pythonfmu.<ext> behind the shim <id>.<ext>.
+    Without MinGW-w64 the win64 binary is dropped (with a warning), not shipped with pythonfmu's
+    own error semantics (fmi2Fatal, no state machine, no state checks); without gcc on Linux the
+    linux64 binary stays pythonfmu's (with a warning), as before."""
+    shims = {"linux64": compile_status_shim("linux64") if sys.platform.startswith("linux") else None,
+             "win64": compile_status_shim("win64")}
+    if shims["win64"] is None:
+        print("warning: FrogSlider.fmu is built without binaries/win64 (no MinGW-w64 compiler "
+              "for its status shim; apt-get install mingw-w64)", file=sys.stderr)
+    inner = {"binaries/linux64/FrogSlider.so": "linux64", "binaries/win64/FrogSlider.dll": "win64"}
     tmp = fmu.with_suffix(".tmp")
     # stored, not deflated: every fmpy run unzips the FMU anew, and inflating it took 7.5 ms of
     # a 35 ms run (stored: 1.9 ms); the FMU grows from 0.8 to 1.3 MB
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as dst:
         for item in src.infolist():
+            if item.filename.startswith("binaries/win64/") and shims["win64"] is None:
+                continue
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
                 data = fix_model_structure(data)
                 for name, blob in documentation(data, scene_name).items():
                     dst.writestr(name, blob)
-            elif item.filename == inner and shim is not None:
-                dst.writestr("binaries/linux64/FrogSlider_pythonfmu.so", data)
-                data = shim
+            elif item.filename in inner and shims[inner[item.filename]] is not None:
+                stem, ext = item.filename.rsplit(".", 1)
+                dst.writestr(f"{stem}_pythonfmu.{ext}", data)
+                data = shims[inner[item.filename]]
             dst.writestr(item.filename, data)
     tmp.replace(fmu)
 

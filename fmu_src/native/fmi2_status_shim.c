@@ -100,13 +100,19 @@ static void open_inner_library(void) {
     wchar_t* sep = wcsrchr(path, L'\\');
     if (!dot || (sep && dot < sep)) dot = path + n;
     wcscpy(dot, L"_pythonfmu.dll");
-    /* the altered search path: the inner library's own dependencies resolve beside it */
-    lib = LoadLibraryExW(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    /* its dependencies (python3.dll, the MSVC runtime) as a Python master finds them: beside
+     * it, the application's folder, System32 and the folders added with AddDllDirectory
+     * (os.add_dll_directory); else the classic altered search path, which also searches PATH */
+    lib = LoadLibraryExW(path, NULL, 0x00000100 /* LOAD_LIBRARY_SEARCH_DLL_LOAD_DIR */ |
+                                         0x00001000 /* LOAD_LIBRARY_SEARCH_DEFAULT_DIRS */);
+    DWORD err1 = lib ? 0 : GetLastError();
+    if (!lib) lib = LoadLibraryExW(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
     if (!lib) {
         char p8[4096];
         WideCharToMultiByte(CP_UTF8, 0, path, -1, p8, sizeof p8, NULL, NULL);
-        snprintf(load_error, sizeof load_error, "fmi2 shim: LoadLibrary(%s) failed (error %lu)",
-                 p8, (unsigned long)GetLastError());
+        snprintf(load_error, sizeof load_error, "fmi2 shim: LoadLibrary(%s) failed (errors %lu, "
+                 "%lu; 126: a DLL it needs, e.g. python3.dll, was not found)", p8,
+                 (unsigned long)err1, (unsigned long)GetLastError());
     }
 }
 #else
@@ -559,7 +565,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     if (!isfinite(t)) FAIL("fmi2DoStep: currentCommunicationPoint must be finite, got %.17g", t);
     if (!isfinite(h) || h < 0.0)
         FAIL("fmi2DoStep: communicationStepSize must be finite and >= 0, got %.17g", h);
-    if (fabs(t - s->time) > 1e-9 * fmax(1.0, fabs(s->time)))
+    if (fabs(t - s->time) > 1e-9 * (fabs(s->time) > 1.0 ? fabs(s->time) : 1.0))
         FAIL("fmi2DoStep: currentCommunicationPoint = %.17g, but the last successful "
              "communication point is %.17g", t, s->time);
     st = in_fmi2DoStep(s->inner, t, h, noSetPrior);
