@@ -837,7 +837,14 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[
         }
         free(check);
         Handle* h = NULL;
-        if (OKISH(SO_FAR(st)) && (h = new_handle(in)) != NULL) {
+        if (OKISH(SO_FAR(st)) && (h = find_handle(*state)) != NULL) {
+            /* a live handle given for re-use (fmpy does): its old inner state is freed */
+            in_fmi2FreeFMUstate(s->inner, &h->inner);
+            h->inner = in;
+        } else if (OKISH(SO_FAR(st))) {
+            h = new_handle(in);
+        }
+        if (h) {
             h->state = hdr.state;
             h->startTime = hdr.startTime;
             h->time = hdr.time;

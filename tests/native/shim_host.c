@@ -298,6 +298,10 @@ int main(int argc, char** argv) {
     check_time("live_inner_states_0", get1(a, LIVE), 0);
     check("doStep_more", DoStep(a, 0.3, 0.1, 1), fmi2OK);
     check("deserialize", DeSerialize(a, bytes, n, &s2), fmi2OK);
+    dup = s2;
+    check("deserialize_reuse", DeSerialize(a, bytes, n, &s2), fmi2OK);
+    check("deserialize_reuse_same_handle", s2 == dup, 1);
+    check_time("live_inner_states_reuse", get1(a, LIVE), 1);
     check("setState_deserialized", SetState(a, s2), fmi2OK);
     check_time("x_deserialized", get1(a, X), x2);
     GetRealStatus(a, fmi2LastSuccessfulTime, &t);
