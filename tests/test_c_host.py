@@ -19,6 +19,8 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sysconfig
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -33,10 +35,16 @@ RUNS = 100
 # glibc without its per-thread cache: a freed chunk goes straight to the unsorted bin, where the
 # late write corrupts the list pointers, so the use-after-free at exit aborts deterministically
 NO_TCACHE = {"GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}
+_SYSCONFIG_LOCK = threading.Lock()
 
 
 def embedded_python_env() -> dict:
     """This process's environment plus what a C host needs to embed this interpreter."""
+    # Python 3.11's sysconfig fills its config-vars cache unlocked at the first call: two pool
+    # threads calling it at once saw None (a spurious skip) or a partial PYTHONPATH (a C host
+    # without numba, other last bits). Filled here, under the lock, before any thread asks.
+    with _SYSCONFIG_LOCK:
+        sysconfig.get_config_vars()
     extra = doctor.embedded_environment()
     if extra is None:
         pytest.skip("this Python has no shared libpython: a C host cannot embed it")
