@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -22,6 +23,10 @@ from .model.parameters import OUTPUTS, Parameters
 from .model.validation import check_finite, check_positive
 from .solver.options import SolverOptions
 from .solver.stepper import FrogSlider
+
+
+MAX_POINTS = 1e7  # output points of one scene (its arrays are held in memory)
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
 
 
 class Input:
@@ -85,8 +90,18 @@ class Scene:
     name: str = "scene"
 
     def __post_init__(self):
-        check_positive("t_end", self.t_end)
-        check_positive("dt", self.dt)
+        self.t_end = check_positive("t_end", self.t_end)
+        self.dt = check_positive("dt", self.dt)
+        n = self.t_end / self.dt
+        if n > MAX_POINTS:
+            raise ValueError(f"t_end / dt = {n:.3g} output points: at most {MAX_POINTS:g} "
+                             f"(t_end = {self.t_end!r}, dt = {self.dt!r})")
+        if abs(round(n) - n) > 1e-9 * max(1.0, n):
+            raise ValueError(f"dt = {self.dt!r} does not divide t_end = {self.t_end!r} "
+                             f"(t_end / dt = {n!r}): the last output step would be shorter")
+        if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
+            raise ValueError(f"scene name {self.name!r}: letters, digits, '_', '-', '.' only, "
+                             f"not starting with '.' (it names the output files)")
         unknown = [o for o in self.outputs if o not in OUTPUTS]
         if unknown:
             raise ValueError(f"unknown output(s) {unknown}; known: {list(OUTPUTS)}")
@@ -108,10 +123,17 @@ class Scene:
 
     @classmethod
     def load(cls, path) -> "Scene":
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        """A scene from a TOML file; errors name the file."""
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"{path}: not valid TOML: {e}") from None
         data.setdefault("name", Path(path).stem)
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"{path}: {e}") from None
 
     @classmethod
     def builtin(cls, name: str) -> "Scene":

@@ -1,6 +1,7 @@
 """Run a scene through the built FMU with fmpy (the path `frogslider simulate --fmu` takes)."""
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,8 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
     fmu = Path(fmu or default_fmu_path())
     if not fmu.is_file():
         raise FileNotFoundError(f"{fmu} not found: build it with `python build_fmu.py`")
+    if not zipfile.is_zipfile(fmu):
+        raise ValueError(f"{fmu}: not an FMU (not a zip archive)")
     if scene.friction is not None:
         raise ValueError("the FMU carries the Stribeck law only; this scene sets [friction]")
     md = read_model_description(str(fmu))
