@@ -155,7 +155,7 @@ def _DOC_PAGE(root, model, readme: str, figs) -> str:
     variables = [Var(**{**v.__dict__, "depends": tuple(deps.get(v.name, "").split())})
                  for v in variables]
     model_text = "".join(f"<p>{html.escape(p)}</p>" for p in readme.split("\n\n") if p.strip())
-    return page(root.get("modelName") + (" - " + root.get("description", "")), "", model_text,
+    return page(f"{root.get('modelName', model)} - {root.get('description', '')}", "", model_text,
                 variables, figs, CONTRACT)
 
 

@@ -104,9 +104,9 @@ def test_build_drops_win64_without_mingw(tmp_path, monkeypatch):
                    '</ModelVariables><ModelStructure/></fmiModelDescription>')
         z.writestr("binaries/win64/FrogSlider.dll", b"pythonfmu")
         z.writestr("binaries/linux64/FrogSlider.so", b"pythonfmu")
-    monkeypatch.setattr(build_fmu, "compile_status_shim",
+    monkeypatch.setattr(build_fmu.native, "compile_shim",
                         lambda target: b"shim" if target == "linux64" else None)
-    build_fmu.finish_fmu(fmu, None)
+    build_fmu.finish_fmu(fmu, "FrogSlider", ["linux64", "win64"])
     names = zipfile.ZipFile(fmu).namelist()
     assert not any(n.startswith("binaries/win64") for n in names)
     assert {"binaries/linux64/FrogSlider.so", "binaries/linux64/FrogSlider_pythonfmu.so"} <= set(names)
