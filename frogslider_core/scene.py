@@ -4,6 +4,26 @@ Inputs are constants, piecewise-constant tables [[tau_0, v_0], [tau_1, v_1], ...
 tau_i on; before tau_0 the value is 0, as h_T(0-) = 0 in SPEC §3) or callables of tau, which are
 held constant over each output interval (zero-order hold, as a co-simulation master would).
 Scenes load from TOML files (stdlib ``tomllib``).
+
+SI scenes. A ``[parameters_si]`` table (instead of ``[parameters]``) gives the plate in SI units:
+the ``model.si.PlateSI`` names of SPEC §10 (L, E, nu, alpha_th, k_th, a_th, h_c, M, A, T_ref, f_c,
+f_s, v_s [m/s], f_v [s/m], x0 [m], and optionally the internal scale T0 [K]); missing ones take the
+SPEC §10 defaults. Such a scene is SI throughout: its inputs are ``F`` [N] and ``T_amb`` [K]
+(constants or tables [[t_s, value], ...] with times in seconds; defaults the SI FMU's start values
+F = 9.31e4 N, T_amb = T_ref + 5 K), its grid is ``t_end_s``/``dt_s`` in seconds (defaults: 20 t*
+and 0.05 t*, the paper's tau grid), and h_F/h_T/t_end/dt may not appear. ``PlateSI`` maps it to
+the tau scene the core runs (m0 = 1, h_F = F/(2 A P*), h_T = (T_amb - T_ref)/T0, tau = t/t*);
+``Result.to_si()`` maps the outputs back (SPEC §10 names, time in seconds)::
+
+    name = "si_plate"
+    t_end_s = 340.0
+    dt_s = 0.85
+    [parameters_si]
+    M = 1.57
+    h_c = 10500.0
+    [inputs]
+    F = 9.31e4
+    T_amb = [[0.0, 298.15], [170.0, 295.0]]
 """
 from __future__ import annotations
 
@@ -19,6 +39,7 @@ import numpy as np
 
 from .model.friction import make_law
 from .model.parameters import OUTPUTS, Parameters
+from .model.si import PlateSI
 from .model.validation import check_finite, check_positive
 from .solver.options import SolverOptions
 from .solver.stepper import FrogSlider
@@ -83,6 +104,7 @@ class Scene:
     outputs: tuple = OUTPUTS
     friction: dict | None = None
     name: str = "scene"
+    si: PlateSI | None = None       # the SI plate an SI scene was mapped from (``Result.to_si``)
 
     def __post_init__(self):
         check_positive("t_end", self.t_end)
@@ -95,6 +117,8 @@ class Scene:
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
         d = dict(d)
+        if "parameters_si" in d:
+            return cls._from_si_dict(d)
         known = {"name", "t_end", "dt", "tol", "outputs", "parameters", "inputs", "friction"}
         unknown = set(d) - known
         if unknown:
@@ -105,6 +129,38 @@ class Scene:
             raise ValueError(f"scene: unknown input(s) {sorted(bad)}; known: h_F, h_T")
         return cls(params=Parameters.from_dict(d.pop("parameters", {})),
                    h_F=inputs.get("h_F", 1.0), h_T=inputs.get("h_T", 1.0), **d)
+
+    @classmethod
+    def _from_si_dict(cls, d: dict) -> "Scene":
+        """An SI scene (see the module docstring), mapped through ``PlateSI``."""
+        known = {"name", "t_end_s", "dt_s", "tol", "outputs", "parameters_si", "inputs",
+                 "friction"}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"SI scene ([parameters_si]): unknown key(s) {sorted(unknown)}; "
+                             f"known: {sorted(known)} (times in seconds: t_end_s, dt_s)")
+        plate = PlateSI.from_dict(d.pop("parameters_si"))
+        inputs = dict(d.pop("inputs", {}))
+        bad = set(inputs) - {"F", "T_amb"}
+        if bad:
+            raise ValueError(f"SI scene: unknown input(s) {sorted(bad)}; known: F [N], T_amb [K]")
+
+        def mapped(name, spec, fn):
+            if isinstance(spec, (int, float)):
+                return fn(spec)
+            try:
+                rows = [(float(t), float(v)) for t, v in spec]
+            except (TypeError, ValueError):
+                raise ValueError(f"{name}: expected a number or a table [[t_s, value], ...], "
+                                 f"got {spec!r}") from None
+            return [[plate.tau(t), fn(v)] for t, v in rows]
+
+        h_F = mapped("F", inputs.get("F", 9.31e4), plate.h_F)
+        h_T = mapped("T_amb", inputs.get("T_amb", plate.T_ref + 5.0), plate.h_T)
+        t_end = plate.tau(check_positive("t_end_s", d.pop("t_end_s", plate.t(20.0))))
+        dt = plate.tau(check_positive("dt_s", d.pop("dt_s", plate.t(0.05))))
+        return cls(params=plate.parameters(), h_F=h_F, h_T=h_T, t_end=t_end, dt=dt, si=plate,
+                   **d)
 
     @classmethod
     def load(cls, path) -> "Scene":
@@ -141,6 +197,15 @@ class Result:
 
     def __getitem__(self, key):
         return self.time if key == "time" else self.values[key]
+
+    def to_si(self) -> dict:
+        """An SI scene's result in SI (SPEC §10 names): {"time": seconds, "v": ..., ...}."""
+        plate = self.scene.si
+        if plate is None:
+            raise ValueError(f"scene {self.scene.name!r} is not an SI scene ([parameters_si])")
+        out = {"time": plate.t(self.time)}
+        out.update(plate.to_si(self.values))
+        return out
 
     def to_csv(self, path) -> Path:
         path = Path(path)

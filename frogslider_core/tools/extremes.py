@@ -33,6 +33,7 @@ import numpy as np
 
 from ..model.friction import make_law
 from ..model.parameters import Parameters
+from ..model.si import PlateSI
 from ..solver.stepper import FrogSlider, SolverError
 
 SIGNALS = ("z", "zdot", "p", "theta", "theta_center")
@@ -244,6 +245,27 @@ CASES: list[Case] = [
          "towards p = 1, exactly the static limit", params={"f_s": 0.0, "m0": 0.045384}),
     Case("storm_tiny_vs", "eps1 = 1e-2, v_s = 1e-6: friction drops to f_c at once after "
          "break-away, very slow mechanics", params={"eps1": 1e-2, "v_s": 1e-6}),
+]
+
+
+def _si_default_case() -> Case:
+    """The SI FMU's defaults (SPEC §10: the 1.57 kg steel plate, F = 9.31e4 N, T_amb = T_ref + 5 K)
+    mapped to tau by ``PlateSI`` (T0 = 5 K): Bi = 5, gamma = 1.868, eps1 = 1.217e10, m0 = 1,
+    h_F = 0.14, h_T = 1."""
+    plate = PlateSI()
+    par = plate.parameters().to_dict()
+    params = {k: par[k] for k in ("Bi", "gamma", "eps1", "m0")}
+    return Case("si_default_plate", "the SI FMU's default plate (SPEC §10) mapped to tau: "
+                f"eps1 = {plate.eps1:.4g}, gamma = {plate.gamma:.4g}, m0 h_F = 0.14",
+                params=params, h_F=plate.h_F(9.31e4), h_T=plate.h_T(plate.T_ref + 5.0),
+                note="a light plate: inertia is tiny on the thermal time scale")
+
+
+# --- light plates (SPEC §10: a real plate has eps1 ~ 1e10)
+CASES += [
+    *[Case(f"eps1_{s}", f"eps1 = {e:g}: a light plate (paper case otherwise)", params={"eps1": e})
+      for s, e in [("1e8", 1e8), ("1e9", 1e9), ("1e10", 1e10), ("1e11", 1e11), ("1e12", 1e12)]],
+    _si_default_case(),
 ]
 
 CASES_BY_NAME = {c.name: c for c in CASES}
