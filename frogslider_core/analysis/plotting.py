@@ -31,3 +31,33 @@ def plot_run(time, values: dict, path, title: str = "", names=("zdot", "p", "the
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_si_coupling(result: dict, path, title: str = "") -> Path:
+    """An SI run (``{"time": s, "v": m/s, "P": Pa, "T_face": K, optional "stuck"}``, e.g. the
+    spring-damper rig of docs/si_coupling.md): velocity in mm/s, contact pressure in MPa and face
+    temperature in °C against seconds; stuck intervals shaded."""
+    import numpy as np
+    t = np.asarray(result["time"], dtype=float)
+    panels = [(np.asarray(result["v"]) * 1e3, "v [mm/s]"),
+              (np.asarray(result["P"]) * 1e-6, "P [MPa]"),
+              (np.asarray(result["T_face"]) - 273.15, "T_face [°C]")]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    stuck = np.asarray(result.get("stuck", np.zeros(t.size)), dtype=bool)
+    for ax, (y, label) in zip(axes, panels):
+        ax.plot(t, y, lw=1.2)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if stuck.any():
+            ax.fill_between(t, 0, 1, where=stuck, transform=ax.get_xaxis_transform(),
+                            color="0.85", step="post", label="stuck")
+    axes[0].legend(loc="upper right") if stuck.any() else None
+    axes[-1].set_xlabel("t [s]")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
