@@ -45,7 +45,8 @@ class Var:
     max: float | None = None
     nominal: float | None = None
     depends: tuple = field(default_factory=tuple)
-    strict: bool = False           # min and max are exclusive (stated in the description)
+    open_min: bool = False         # min / max exclusive (FMI cannot say it: the description does)
+    open_max: bool = False
 
     def __post_init__(self):
         if self.unit not in UNITS:
@@ -64,11 +65,12 @@ class Var:
         unit = "" if self.unit == "1" else f" {self.unit}"
         if not math.isfinite(x):
             return f"{self.name} must be finite, got {self.name} = {x!r}{unit}"
-        lo, hi = (">", "<") if self.strict else (">=", "<=")
-        if self.min is not None and (x <= self.min if self.strict else x < self.min):
-            return f"{self.name} must be {lo} {self.min:g}{unit}, got {self.name} = {x!r}{unit}"
-        if self.max is not None and (x >= self.max if self.strict else x > self.max):
-            return f"{self.name} must be {hi} {self.max:g}{unit}, got {self.name} = {x!r}{unit}"
+        if self.min is not None and (x <= self.min if self.open_min else x < self.min):
+            return (f"{self.name} must be {'>' if self.open_min else '>='} {self.min:g}{unit}, "
+                    f"got {self.name} = {x!r}{unit}")
+        if self.max is not None and (x >= self.max if self.open_max else x > self.max):
+            return (f"{self.name} must be {'<' if self.open_max else '<='} {self.max:g}{unit}, "
+                    f"got {self.name} = {x!r}{unit}")
         return None
 
 

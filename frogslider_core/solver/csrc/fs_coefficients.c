@@ -6,26 +6,31 @@
 /* phi_1..phi_K of one z <= 0 into out[0..K-1], as thermal_modes.phi_functions */
 void fs_phis(double z, int K, double *out)
 {
-    if (z == 0.0)
-        out[0] = 1.0;
-    else
-        out[0] = expm1(z) / z;
+    if (fabs(z) < 1.0) {
+        /* phi_K by its Taylor series, cut where the terms fall below round-off (a few terms for
+         * the tiny z of short steps, at most 20 as before), then phi_k = z phi_{k+1} + 1/k!
+         * downwards: stable for |z| < 1, where the upward recursion cancels */
+        double kf = 1.0;
+        for (int j = 2; j <= K; j++)
+            kf *= j;
+        double term = 1.0 / kf, s = 0.0;
+        for (int j = 0; j < 20; j++) {
+            s += term;
+            term = term * z / (j + K + 1);
+            if (fabs(term) <= 1e-17 * fabs(s))
+                break;
+        }
+        out[K - 1] = s;
+        for (int k = K - 1; k >= 1; k--) {
+            kf /= (k + 1);  /* k! */
+            out[k - 1] = z * out[k] + 1.0 / kf;
+        }
+        return;
+    }
+    out[0] = expm1(z) / z;
     double fact = 1.0;
     for (int k = 2; k <= K; k++) {
-        if (fabs(z) < 1.0) {  /* 20-term Taylor series: the recursion cancels badly here */
-            double kf = 1.0;
-            for (int j = 2; j <= k; j++)
-                kf *= j;
-            double term = 1.0 / kf;
-            double s = 0.0;
-            for (int j = 0; j < 20; j++) {
-                s += term;
-                term = term * z / (j + k + 1);
-            }
-            out[k - 1] = s;
-        } else {
-            out[k - 1] = (out[k - 2] - 1.0 / fact) / z;
-        }
+        out[k - 1] = (out[k - 2] - 1.0 / fact) / z;
         fact *= k;
     }
 }
@@ -57,7 +62,7 @@ int fs_coefficients(double h, const fs_model *md, fs_cache *c)
             double lam = md->lam[m], cm = md->c[m], w_p = md->w_p[m];
             double z = -cR[j] * h * lam;
             fs_phis(z, K, ph);
-            double e = exp(z);
+            double e = fabs(z) < 1.0 ? 1.0 + z * ph[0] : exp(z);  /* e^z = 1 + z phi_1(z) */
             cE[(size_t)j * M + m] = e;
             cWpE[(size_t)j * M + m] = w_p * e;
             for (int i = 0; i < K; i++) {

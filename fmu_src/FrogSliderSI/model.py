@@ -1,0 +1,52 @@
+"""FrogSliderSI: the FMI calls in SI units mapped onto frogslider_core (SPEC §10).
+
+The same core as FrogSlider; the SI <-> tau map is frogslider_core.model.si.PlateSI (parameters,
+inputs, outputs, time): a doStep of dt seconds advances the core by dt/t*.
+"""
+from __future__ import annotations
+
+from pythonfmu.default_experiment import DefaultExperiment
+
+from . import interface as I
+from ..fmi.slave import Slave
+from ..frogslider_core import FrogSlider, SolverOptions, __version__
+from ..frogslider_core.model.si import PlateSI
+
+_PARAMS = tuple(v.name for v in I.VARIABLES if v.causality == "parameter")
+
+
+class Model(Slave):
+    MODEL = I.MODEL
+    VARIABLES = I.VARIABLES
+    version = __version__
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.description = I.DESCRIPTION
+        self.default_experiment = DefaultExperiment(**I.DEFAULT_EXPERIMENT)
+        self._plate = PlateSI()
+
+    def _plate_of(self, values: dict) -> PlateSI:
+        return PlateSI(**{n: values[n] for n in _PARAMS})
+
+    def check_parameters(self, values: dict) -> str | None:
+        try:
+            self._plate_of(values).parameters()
+        except ValueError as e:
+            return str(e)
+        return None
+
+    def make_core(self, values: dict) -> FrogSlider:
+        self._plate = plate = self._plate_of(values)
+        opts = {"tol": self._tolerance} if self._tolerance else {}
+        return FrogSlider(plate.parameters(), options=SolverOptions(**opts))
+
+    def fmu_time(self, core: FrogSlider) -> float:
+        return self._plate.t(core.time)
+
+    def advance(self, core: FrogSlider, dt: float) -> None:
+        p, v = self._plate, self.values
+        core.advance(p.tau(dt), p.h_F(v["F"]), p.h_T(v["T_amb"]))
+
+    def outputs(self, core: FrogSlider) -> dict:
+        return self._plate.to_si(core.outputs(h_F=self._plate.h_F(self.values["F"])))
