@@ -1,18 +1,94 @@
+"""Shared fixtures and the test tiers.
+
+Tiers (markers, set here from where a test lives; `pytest -m "not slow"` etc.):
+- fmu: drives a built FMU (fmpy in process, or a host process);
+- masters: co-simulation masters (libcosim, Ecos, containers, cofmupy);
+- c_host: a C host process loading the FMU's binary;
+- slow: long runs (the 100 C-host runs, the fuzz sequences, the method-of-lines references when
+  they are not cached yet, the benchmark smoke run).
+The fast tier for work in progress: `pytest -m "not slow and not masters and not c_host"`.
+The README's test command (and .ci/run) runs every tier.
+"""
+import hashlib
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+TESTS = Path(__file__).resolve().parent
+
+# where a test lives -> its tiers (prefixes of the path relative to tests/)
+TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c_host")),
+         ("fmu/", ("fmu",)), ("tools/test_doctor.py", ("fmu",)),
+         ("tools/test_extremes.py::test_case_through_the_fmu", ("fmu",)),
+         ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
+SLOW = ("test_c_host_equals_fmpy_100_runs", "test_bench_smoke_writes_the_report",
+        "test_fmi_call_sequences_fuzz")
+
+
+def pytest_configure(config):
+    for name, text in (("fmu", "drives a built FMU"), ("masters", "co-simulation masters"),
+                       ("c_host", "a C host process"), ("slow", "long runs")):
+        config.addinivalue_line("markers", f"{name}: {text}")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        rel = Path(item.fspath).resolve().relative_to(TESTS).as_posix()
+        node = rel + "::" + item.name
+        for prefix, marks in TIERS:
+            if node.startswith(prefix):
+                for m in marks:
+                    item.add_marker(m)
+                break
+        if item.name.split("[")[0] in SLOW:
+            item.add_marker("slow")
 
 
 @pytest.fixture(scope="session")
 def fmu_path(tmp_path_factory) -> Path:
     """The FMU, built once per session by the project's own build script."""
     out = tmp_path_factory.mktemp("fmu")
-    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out)], check=True,
-                   capture_output=True)
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "tau", "--out",
+                    str(out)], check=True, capture_output=True)
     fmu = out / "FrogSlider.fmu"
     assert fmu.is_file()
     return fmu
+
+
+def cache_dir() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "frogslider" / "test-references"
+
+
+@pytest.fixture(scope="session")
+def reference_cache():
+    """``cached(name, args, compute)``: a reference solution computed once per machine.
+
+    The key is the arguments and the source of the independent reference solvers
+    (frogslider_core/baselines/), so a change there recomputes it; results are .npz files under
+    ~/.cache/frogslider/test-references (FROGSLIDER_NO_TEST_CACHE=1: always recompute)."""
+    source = b"".join(p.read_bytes() for p in sorted((ROOT / "frogslider_core" / "baselines")
+                                                      .glob("*.py")))
+
+    def cached(name: str, args: dict, compute):
+        key = hashlib.sha256(source + json.dumps(args, sort_keys=True).encode()).hexdigest()[:16]
+        path = cache_dir() / f"{name}-{key}.npz"
+        if path.is_file() and os.environ.get("FROGSLIDER_NO_TEST_CACHE") != "1":
+            with np.load(path) as z:
+                return {k: z[k] for k in z.files}
+        result = {k: np.asarray(v) for k, v in compute().items()}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.npz")
+            np.savez(tmp, **result)
+            os.replace(tmp, path)
+        except OSError:  # a read-only home: compute each time
+            pass
+        return result
+    return cached

@@ -11,11 +11,14 @@ SIGNALS = ("zdot", "p", "theta", "theta_center", "z", "friction")
 
 @pytest.fixture(scope="module", params=[("paper_eps400", 400.0), ("paper_eps586", 586.5),
                                         ("paper_eps800", 800.0)], ids=lambda p: p[0])
-def scene_and_reference(request):
+def scene_and_reference(request, reference_cache):
+    """The scene and its method-of-lines reference (computed once per machine, ~5 s each)."""
     name, eps1 = request.param
     scene = Scene.builtin(name)
     grid = np.arange(401) * 0.05
-    ref = simulate_mol({"eps1": eps1}, grid, scheme="chebyshev", N=32, rtol=1e-11, atol=1e-13)
+    args = dict(params={"eps1": eps1}, scheme="chebyshev", N=32, rtol=1e-11, atol=1e-13)
+    ref = reference_cache(f"mol_{name}", args, lambda: simulate_mol(
+        args["params"], grid, scheme="chebyshev", N=32, rtol=1e-11, atol=1e-13))
     return scene, ref
 
 

@@ -34,7 +34,7 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[3]
 N, H = 400, 0.05          # the paper scene: tau 0..20, step 0.05
 TOL = 1e-6
 COMPARED = ("zdot", "p")

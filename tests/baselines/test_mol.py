@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import brentq
 
 # Load by path: the reference shares no code with (and must not depend on) the package.
-_path = pathlib.Path(__file__).resolve().parents[1] / "frogslider_core" / "baselines" / "mol.py"
+_path = pathlib.Path(__file__).resolve().parents[2] / "frogslider_core" / "baselines" / "mol.py"
 _spec = importlib.util.spec_from_file_location("reference_mol", _path)
 ref = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(ref)
