@@ -13,8 +13,8 @@ nothing, a failed or non-finite doStep leaves the state as it was.
 
 A model subclasses ``Slave`` with ``VARIABLES`` (fmi.variables.Var) and implements
 ``check_parameters(values) -> error or None``, ``make_core(values)``, ``advance(core, dt)`` and
-``outputs(core) -> dict``; the core is a ``frogslider_core.FrogSlider`` (time, checkpoint,
-rollback, get_state, set_state).
+``outputs(core) -> dict``; the core is a ``frogslider_core.FrogSlider`` (time, get_state,
+set_state; on an error it keeps its state and it never commits a non-finite one).
 """
 from __future__ import annotations
 
@@ -169,9 +169,10 @@ class Slave(Fmi2Slave):
                 core = self.make_core(self.values)
             except (ValueError, ArithmeticError, RuntimeError) as e:
                 return self.fail(str(e))
-        key = (id(core), core.time, tuple(self.values[v.name] for v in self.variables
-                                          if v.causality == "input"))
-        if self._cache is None or self._cache[0] != key:
+        # the cache is dropped by every doStep and setReal; before initialization the key
+        # holds the temporary core, so it is never current
+        key = (core,)
+        if self._cache is None or self._cache[0][0] is not core or core is not self._core:
             try:
                 out = self.outputs(core)
             except (ValueError, ArithmeticError, RuntimeError) as e:
@@ -187,7 +188,7 @@ class Slave(Fmi2Slave):
             default = False if v.type == "Boolean" else 0.0
 
             def get():
-                out = self._current_outputs()
+                out = self._outputs_now()
                 return default if out is None else out[v.name]  # never NaN: the call errs
             return get
         return lambda: self.values[v.name]
@@ -215,6 +216,13 @@ class Slave(Fmi2Slave):
                 return [default] * len(vrs)
             out.append(var.getter())
         return out
+
+    def _outputs_now(self):
+        """The cached outputs when they are current (the hot path of a master's getReal)."""
+        c = self._cache
+        if c is not None and c[0][0] is self._core and self._core is not None:
+            return c[1]
+        return self._current_outputs()
 
     def set_real(self, vrs, values):
         self._set("SetReal", "Real", vrs, values)
@@ -256,6 +264,7 @@ class Slave(Fmi2Slave):
         if error:
             return self.fail(f"fmi2{call}: {error}")
         self.values = staged
+        self._cache = None  # friction and stuck feed through from the inputs
 
     # ---------------------------------------------------------------- FMI calls
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -298,19 +307,13 @@ class Slave(Fmi2Slave):
         if error:
             self.fail(f"fmi2DoStep: {error}")
             return True
-        before = core.checkpoint()
-        try:
+        try:  # the core keeps its state on any error, and never commits a non-finite one
             self.advance(core, step_size)
         except Exception as e:  # noqa: BLE001 - any escape would be fmi2Fatal and a broken host
             self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
                       f"{type(e).__name__}: {e}")
             return True
         self._cache = None
-        if self._current_outputs() is None:  # non-finite: the step is taken back
-            core.rollback(before)
-            self._cache = None
-            self.fail(f"doStep from t = {current_time!r} by {step_size!r} taken back: the "
-                      f"outputs would not be finite (inputs {self._inputs()})")
         return True
 
     def _inputs(self) -> dict:

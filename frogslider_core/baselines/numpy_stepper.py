@@ -19,7 +19,6 @@ import numpy as np
 
 from ..model.stickslip import holds_stick, slip_direction
 from ..model.thermal_modes import ThermalModes, phi_functions
-from ..solver import state
 from ..solver.collocation import method_constants
 from ..solver.cstepper import FsState
 from ..model.parameters import OUTPUTS
@@ -247,7 +246,7 @@ class NumpyFrogSlider(FrogSlider):
         return out
 
 
-    def _run(self, dts, hFs, hTs, record, rec_hF, rows, batch: bool = False) -> None:
+    def _run(self, dts, hFs, hTs, record, rec_hF, rows, batch: bool = False, ptrs=None) -> None:
         row = 0
         for i in range(dts.size):
             s = self._dict()

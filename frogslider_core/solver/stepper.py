@@ -15,13 +15,12 @@ interval resumed) and the errors, which become a ``SolverError`` with the state 
 from __future__ import annotations
 
 import ctypes
-import math
 
 import numpy as np
 
 from . import cstepper, state
 from .collocation import K, method_constants
-from .cstepper import FsReport, FsResume, FsState, dptr
+from .cstepper import FsReport, FsState, dptr
 from .options import SolverOptions
 from ..model.friction import FrictionLaw, Stribeck, Tabulated
 from ..model.parameters import OUTPUTS, Parameters
@@ -83,11 +82,32 @@ class FrogSlider:
         self._lib = cstepper.load()
         self._law_errors: list = []
         self._claw, self._claw_keep = c_law(self.law, self._law_errors)
+        self._buffers()
         n = options.n_modes or modes_for_tolerance(options.tol, options.outputs)
         # a flash may refine the modes up to 16x the tolerance's count (each refinement doubles)
         self._mode_cap = 16 * n
         self._set_modes(n)
         self.reset()
+
+    def _buffers(self) -> None:
+        """Per-instance buffers of the C calls and their pointers (a doStep's hot path)."""
+        self._row = np.empty(len(OUTPUTS))
+        self._rep = FsReport()
+        self._one = [np.zeros(1) for _ in range(4)] + [np.zeros(1, np.uint8)]
+        self._p_one = [dptr(x) for x in self._one[:4]] + [_at(self._one[4], 0, _PU8)]
+        self._p_row, self._p_rep = dptr(self._row), ctypes.byref(self._rep)
+        self._st0, self._a0 = FsState(), np.empty(0)  # the start of an interval that bails
+        self._p_st0 = ctypes.byref(self._st0)
+        self._pkey = None
+
+    def _ptrs(self):
+        """byref/pointers of the model, the state and the amplitudes, rebuilt when one of them is
+        replaced (the cached pointers keep the objects alive, so their ids stay unique)."""
+        key = (id(self._model), id(self._st), id(self._a))
+        if self._pkey != key:
+            self._p = (ctypes.byref(self._model.c), ctypes.byref(self._st), dptr(self._a))
+            self._pkey = key
+        return self._p
 
     # ----------------------------------------------------------------- state
     def reset(self) -> None:
@@ -112,23 +132,13 @@ class FrogSlider:
             self._set_modes(a.size)
         self._st, self._a = st, a
 
-    def checkpoint(self):
-        """A cheap in-memory snapshot of the state (for ``rollback``; not JSON)."""
-        return state.copy(self._st), self._a.copy(), self.modes.n_modes
-
-    def rollback(self, cp) -> None:
-        """Back to a ``checkpoint`` of this solver."""
-        st, a, n = cp
-        if n != self.modes.n_modes:
-            self._set_modes(n)
-        self._st, self._a = state.copy(st), a.copy()
-
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new._law_errors = []
         new._claw, new._claw_keep = c_law(self.law, new._law_errors)
+        new._buffers()
         new._set_modes(self.modes.n_modes)
         new._st, new._a = state.copy(self._st), self._a.copy()
         return new
@@ -204,13 +214,11 @@ class FrogSlider:
         is reported as slipping). h_F defaults to the last step's input.
         """
         h_F = self._st.h_F if h_F is None else check_finite("h_F", h_F)
-        row = np.empty(len(OUTPUTS))
-        rep = FsReport()
-        code = self._lib.fs_outputs(ctypes.byref(self._model.c), ctypes.byref(self._st),
-                                    dptr(self._a), h_F, dptr(row), ctypes.byref(rep))
-        if code:
-            raise SolverError(self._message(rep))
-        return {w: bool(row[i]) if w == "stuck" else float(row[i])
+        model, st, a = self._ptrs()
+        if self._lib.fs_outputs(model, st, a, h_F, self._p_row, self._p_rep):
+            raise SolverError(self._message(self._rep))
+        row = self._row.tolist()
+        return {w: bool(row[i]) if w == "stuck" else row[i]
                 for i, w in enumerate(OUTPUTS) if w in which}
 
     # -------------------------------------------------------------- stepping
@@ -221,8 +229,10 @@ class FrogSlider:
         h_T = check_finite("h_T", h_T)
         if dt == 0.0:
             return
-        self._run(np.array([dt]), np.array([h_F]), np.array([h_T]), np.zeros(1, np.uint8),
-                  np.zeros(1), np.empty((0, len(OUTPUTS))))
+        one = self._one
+        one[0][0], one[1][0], one[2][0] = dt, h_F, h_T
+        self._run(*one[:3], one[4], one[3], self._row[:0].reshape(0, len(OUTPUTS)),
+                  ptrs=self._p_one)
 
     def advance_batch(self, dt, h_F, h_T, record=None, h_F_out=None, which=OUTPUTS) -> dict:
         """``advance(dt[i], h_F[i], h_T[i])`` for i = 0, 1, ...; after each interval with
@@ -254,7 +264,7 @@ class FrogSlider:
         return {w: (rows[:, OUTPUTS.index(w)] != 0.0) if w == "stuck" else
                 rows[:, OUTPUTS.index(w)].copy() for w in which}
 
-    def _run(self, dts, hFs, hTs, record, rec_hF, rows, batch: bool = False) -> None:
+    def _run(self, dts, hFs, hTs, record, rec_hF, rows, batch: bool = False, ptrs=None) -> None:
         """The intervals through the C stepper; a flash that outruns the modes refines them and
         resumes the interval where it stopped. Errors raise with the state of the start of the
         failed interval (its mode count too)."""
@@ -262,16 +272,22 @@ class FrogSlider:
         i = row = 0
         resume = None
         start = None  # (state, amplitudes, modes) at the start of an interval being resumed
-        rep = FsReport()
+        rep = self._rep
         while True:
-            st0 = FsState()
-            a0 = np.empty(self.modes.n_modes)
+            if self._a0.size != self.modes.n_modes:
+                self._a0 = np.empty(self.modes.n_modes)
+            st0, a0 = self._st0, self._a0
+            if ptrs is None or i:
+                ptrs = (_at(dts, i), _at(hFs, i), _at(hTs, i), _at(rec_hF, i),
+                        _at(record, i, _PU8))
+            p_dt, p_hF, p_hT, p_rhF, p_rec = ptrs
+            model, st, a = self._ptrs()
             done = self._lib.fs_run_intervals(
-                ctypes.byref(self._model.c), self._cache.ptr, ctypes.byref(self._st),
-                dptr(self._a), n - i, _at(dts, i), _at(hFs, i), _at(hTs, i), _at(record, i, _PU8),
-                _at(rec_hF, i), ctypes.cast(rows.ctypes.data + row * _ROW, cstepper._PD),
-                ctypes.byref(resume) if resume is not None else None, ctypes.byref(st0),
-                dptr(a0), ctypes.byref(rep))
+                model, self._cache.ptr, st, a, n - i, p_dt, p_hF, p_hT, p_rec, p_rhF,
+                ctypes.cast(rows.ctypes.data + row * _ROW, cstepper._PD) if row else
+                (self._p_row if not rows.size else dptr(rows)),
+                ctypes.byref(resume) if resume is not None else None, self._p_st0,
+                dptr(a0), self._p_rep)
             i += done
             row += rep.rows
             if done > 0:
@@ -280,7 +296,7 @@ class FrogSlider:
                 return
             if rep.code in cstepper.REFINE:
                 if start is None:
-                    start = (st0, a0, self.modes.n_modes)
+                    start = (state.copy(st0), a0.copy(), self.modes.n_modes)
                 if self._refine_modes(float(hTs[i])):
                     resume = rep.resume()
                     continue
@@ -325,6 +341,9 @@ class FrogSlider:
             return f"step-size control failed at tau = {rep.t!r} (h = {rep.h!r})"
         if c == cstepper.STOP:
             return f"step size underflow locating a stop at tau = {rep.t!r}"
+        if c == cstepper.NONFINITE:
+            return (f"the state would not be finite at tau = {rep.t!r} (an input or parameter "
+                    f"so large that the heat flux Bi h_T or the drive overflows)")
         if c == cstepper.LAW:
             return (f"the friction law gave a negative or non-finite value near u = {rep.u!r} "
                     f"(tau = {rep.t!r})")

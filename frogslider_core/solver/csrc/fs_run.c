@@ -88,6 +88,15 @@ int fs_outputs(const fs_model *md, const fs_state *st, const double *a, double h
     return r;
 }
 
+/* every number of the state finite (a run never commits an overflowed state) */
+static int state_finite(const fs_state *s, const double *a, int M)
+{
+    double acc = s->t + s->z + s->u + s->h_next + s->h_F + s->h_T;
+    for (int m = 0; m < M; m++)
+        acc += 0.0 * a[m];  /* 0 * inf and 0 * nan are nan: one test for all */
+    return isfinite(acc);
+}
+
 /* slider._run for one held-input interval, from ws/wa with the given end time and the steps and
  * events already counted; returns 0 or a bail code (*steps, *events: the counts at the end) */
 static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT, fs_ctx *ctx,
@@ -169,6 +178,10 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
             if (r == 0) {
                 ws.h_F = hFs[i];
                 ws.h_T = hTs[i];
+                if (!state_finite(&ws, wa, M)) {  /* e.g. h_T = 1e308: Bi h_T overflows */
+                    dg->t = ws.t;
+                    r = FS_BAIL_NONFINITE;
+                }
             }
         }
         if (r == 0 && record[i]) {

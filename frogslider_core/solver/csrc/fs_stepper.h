@@ -45,7 +45,8 @@ enum {
     FS_BAIL_CONTROL = 7,   /* step-size control failed (> 200 solves in one step) */
     FS_BAIL_STOP = 8,      /* step size underflow locating a stop */
     FS_BAIL_LAW = 9,       /* the friction law callback returned a negative/non-finite value */
-    FS_BAIL_ARGS = 10      /* invalid arguments (K, M, cache dimensions, law) */
+    FS_BAIL_ARGS = 10,     /* invalid arguments (K, M, cache dimensions, law) */
+    FS_BAIL_NONFINITE = 11 /* the interval's end state is not finite (an input overflowed it) */
 };
 
 enum { FS_LAW_STRIBECK = 0, FS_LAW_TABLE = 1, FS_LAW_CALLBACK = 2 };
