@@ -32,7 +32,7 @@ import numpy as np
 from ...scene import Scene, output_grid, simulate
 from .common import Config, pin_blas_threads, timed, rel_errors, fmt, Log, _git_state, _kernel_state, mol_family
 from .fmus import run_fmu_child
-from .report import analyse, write_report, print_summary
+from .report import analyse, print_summary, target_lines, write_report  # noqa: F401 (API)
 
 
 # ------------------------------------------------------------------------------ profile
