@@ -15,6 +15,7 @@ interval resumed) and the errors, which become a ``SolverError`` with the state 
 from __future__ import annotations
 
 import ctypes
+import math
 
 import numpy as np
 
@@ -30,7 +31,6 @@ from ..model.validation import check_finite, check_nonnegative
 MAX_MODES = state.MAX_MODES
 H_MAX = 2.0          # largest slip step (tau)
 LTOL_FACTOR = 0.1    # the step-doubling estimate is held to tol * LTOL_FACTOR
-CACHE_SLOTS = 16     # step-coefficient cache of the C stepper (distinct step sizes kept)
 _ROW = len(OUTPUTS) * 8  # bytes per recorded row
 _PU8 = ctypes.POINTER(ctypes.c_ubyte)
 
@@ -42,6 +42,12 @@ class SolverError(RuntimeError):
 def _at(arr: np.ndarray, i: int, ptype=cstepper._PD):
     """Pointer to arr[i] (flat, C-contiguous)."""
     return ctypes.cast(arr.ctypes.data + i * arr.itemsize, ptype)
+
+
+def cache_slots(n_modes: int) -> int:
+    """Slots of the step-coefficient cache (least recently used replaced): 64 at the default
+    mode count, fewer for many modes (a slot holds ~16 n_modes doubles)."""
+    return max(8, min(64, 12288 // n_modes))
 
 
 def c_law(law: FrictionLaw, errors: list):
@@ -159,7 +165,7 @@ class FrogSlider:
         arrays = dict(lam=m.lam, c=m.c, w_p=m.w_p, w_face=m.w_face, w_center=m.w_center, cR=cR,
                       A=A, L=L, fact=fact, dense=dense, samples=samples)
         self._model = cstepper.Model(scalars, arrays, self._claw, self._claw_keep)
-        self._cache = cstepper.Cache(K, n, CACHE_SLOTS, self._lib)
+        self._cache = cstepper.Cache(K, n, cache_slots(n), self._lib)
 
     # --------------------------------------------------------------- physics
     def _pressure(self, a: np.ndarray, heat_gain: float, h_T: float) -> float:

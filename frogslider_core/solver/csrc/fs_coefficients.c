@@ -35,17 +35,24 @@ void fs_phis(double z, int K, double *out)
     }
 }
 
-/* slot of the step coefficients for h, computed into the oldest slot if h is not cached */
+/* slot of the step coefficients for h, computed into the least recently used slot if h is not
+ * cached (the step-size control keeps h on a grid, so slips that look alike reuse them) */
 int fs_coefficients(double h, const fs_model *md, fs_cache *c)
 {
     const int C = c->C, K = md->K, M = md->M;
-    for (int s = 0; s < C; s++)
-        if (c->ck[s] == h)
-            return s;
-    int s = c->next;
-    c->next = (s + 1) % C;
+    int s = 0;
+    c->clock += 1;
+    for (int q = 0; q < C; q++) {
+        if (c->ck[q] == h) {
+            c->used[q] = c->clock;
+            return q;
+        }
+        if (c->used[q] < c->used[s])
+            s = q;
+    }
+    c->used[s] = c->clock;
     const double *cR = md->cR, *L = md->L, *fact = md->fact;
-    double ph[FS_KMAX], scale[FS_KMAX];
+    double ph[FS_KMAX], scale[FS_KMAX], LS[FS_KMAX * FS_KMAX];
     double *cE = c->cE + (size_t)s * K * M;
     double *cWpE = c->cWpE + (size_t)s * K * M;
     double *cB = c->cB + (size_t)s * K * K;
@@ -56,21 +63,28 @@ int fs_coefficients(double h, const fs_model *md, fs_cache *c)
             scale[k] = fact[k] * pw;  /* k! c_j^(k+1) */
             pw *= cR[j];
         }
+        /* L[i, k] k! c_j^(k+1), hoisted out of the mode loop (the same products, in the same
+         * order: the coefficients do not change) */
+        for (int i = 0; i < K; i++)
+            for (int k = 0; k < K; k++)
+                LS[i * K + k] = L[i * K + k] * scale[k];
+        const double ch = -cR[j] * h;
         for (int i = 0; i < K; i++)
             cB[j * K + i] = 0.0;
         for (int m = 0; m < M; m++) {
             double lam = md->lam[m], cm = md->c[m], w_p = md->w_p[m];
-            double z = -cR[j] * h * lam;
+            double z = ch * lam;
             fs_phis(z, K, ph);
             double e = fabs(z) < 1.0 ? 1.0 + z * ph[0] : exp(z);  /* e^z = 1 + z phi_1(z) */
             cE[(size_t)j * M + m] = e;
             cWpE[(size_t)j * M + m] = w_p * e;
+            double wpc = w_p * cm;
             for (int i = 0; i < K; i++) {
                 double w = 0.0;
                 for (int k = 0; k < K; k++)
-                    w += L[i * K + k] * scale[k] * ph[k];
+                    w += LS[i * K + k] * ph[k];
                 w *= h;
-                cB[j * K + i] += w_p * cm * w;
+                cB[j * K + i] += wpc * w;
                 if (j == K - 1)
                     cCW[(size_t)m * K + i] = cm * w;
             }
@@ -85,9 +99,11 @@ void fs_cache_clear(fs_cache *c)
 {
     if (!c)
         return;
-    for (int s = 0; s < c->C; s++)
+    for (int s = 0; s < c->C; s++) {
         c->ck[s] = NAN;
-    c->next = 0;
+        c->used[s] = 0;
+    }
+    c->clock = 0;
 }
 
 fs_cache *fs_cache_new(int K, int M, int C)
@@ -102,6 +118,7 @@ fs_cache *fs_cache_new(int K, int M, int C)
     c->C = C;
     size_t km = (size_t)K * M;
     c->ck = (double *)malloc(sizeof(double) * C);
+    c->used = (int64_t *)malloc(sizeof(int64_t) * C);
     c->cE = (double *)malloc(sizeof(double) * C * km);
     c->cWpE = (double *)malloc(sizeof(double) * C * km);
     c->cB = (double *)malloc(sizeof(double) * C * K * K);
@@ -109,7 +126,7 @@ fs_cache *fs_cache_new(int K, int M, int C)
     c->wa = (double *)malloc(sizeof(double) * M);
     c->work = (double *)malloc(sizeof(double) * M);
     c->bufa = (double *)malloc(sizeof(double) * 4 * M);
-    if (!(c->ck && c->cE && c->cWpE && c->cB && c->cCW && c->wa && c->work && c->bufa)) {
+    if (!(c->ck && c->used && c->cE && c->cWpE && c->cB && c->cCW && c->wa && c->work && c->bufa)) {
         fs_cache_free(c);
         return NULL;
     }
@@ -122,6 +139,7 @@ void fs_cache_free(fs_cache *c)
     if (!c)
         return;
     free(c->ck);
+    free(c->used);
     free(c->cE);
     free(c->cWpE);
     free(c->cB);

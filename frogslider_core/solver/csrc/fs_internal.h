@@ -29,7 +29,8 @@ enum { SOLVE_OK = 0, SOLVE_FAILED = 1, SOLVE_HEAT = 2, SOLVE_LAW = 3 };
 
 struct fs_cache {
     int K, M, C;
-    int next;
+    int64_t clock;  /* counts look-ups: the least recently used slot is replaced */
+    int64_t *used;  /* C: the clock at each slot's last use */
     double *ck;     /* C: the step lengths (NaN: empty) */
     double *cE;     /* C x K x M: exp(-lam c_j h) */
     double *cWpE;   /* C x K x M: w_p * cE */
@@ -109,7 +110,7 @@ FS_HIDDEN int fs_solve(double h, const double *a0, double z0, double u0, double 
 
 /* fs_stick.c */
 FS_HIDDEN int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
-                               double xtol, const fs_model *md, double *work);
+                               double xtol, const fs_model *md, double *work, double *scan);
 
 /* fs_slip.c: returns a bail code; *event, *nsolves */
 FS_HIDDEN int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,

@@ -115,7 +115,8 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
         int ev;
         ctx->diag->t = ws->t;
         if (ws->stuck != 0) {
-            ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work);
+            ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
+                                  ctx->c->bufa);  /* the slip buffers, free while stuck */
             steps += 1;
         } else {
             int64_t ns = 0;

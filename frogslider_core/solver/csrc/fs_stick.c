@@ -28,9 +28,43 @@ static double stuck_p(const double *a0, double s, double hT, const fs_model *md)
     return PYMAX(0.0, v);
 }
 
+/* First grid index i in 1..Kg with drive > Fs p(remaining i / Kg), or -1: the closed form on a
+ * uniform grid by recurrences, e^{-lam s_i} = r^i and s_i phi_1(-lam s_i) = r S_{i-1} + S_1 (two
+ * transcendentals per mode for the whole grid instead of two per mode and point; no
+ * cancellation); a point whose margin is within 1e-10 of the threshold is decided by the
+ * closed form itself (stuck_p), so the decisions are those of the plain scan. scan: 4 M doubles. */
+static int scan_breakaway(const double *a0, double remaining, int Kg, double hT, double drive,
+                          double Fs, const fs_model *md, double *scan)
+{
+    const int M = md->M;
+    const double ds = remaining / Kg, gain = md->Bi * hT, tail = md->tail_p * md->Bi * hT;
+    double *r = scan, *S1 = scan + M, *E = scan + 2 * M, *S = scan + 3 * M;
+    for (int m = 0; m < M; m++) {
+        double z = -ds * md->lam[m];
+        r[m] = exp(z);
+        S1[m] = ds * (z == 0.0 ? 1.0 : expm1(z) / z);
+        E[m] = 1.0;
+        S[m] = 0.0;
+    }
+    for (int i = 1; i <= Kg; i++) {
+        double acc = 0.0;
+        for (int m = 0; m < M; m++) {
+            E[m] *= r[m];
+            S[m] = r[m] * S[m] + S1[m];
+            acc += (E[m] * a0[m] + S[m] * (gain * md->c[m])) * md->w_p[m];
+        }
+        double p = PYMAX(0.0, acc + tail);
+        if (fabs(drive - Fs * p) <= 1e-10 * PYMAX(drive, Fs * p))
+            p = stuck_p(a0, remaining * i / Kg, hT, md);  /* too close to call: exactly */
+        if (drive > Fs * p)
+            return i;
+    }
+    return -1;
+}
+
 /* returns 1 if the plate broke away (an event), else 0 */
 int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
-                     double xtol, const fs_model *md, double *work)
+                     double xtol, const fs_model *md, double *work, double *scan)
 {
     const int M = md->M;
     double m0_hF = md->m0 * h_F;
@@ -44,13 +78,8 @@ int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, doub
     kg = PYMAX(4.0, kg);
     kg = PYMIN(512.0, kg);
     int Kg = (int)kg;
-    int k = -1;
-    for (int i = 1; i <= Kg; i++) {
-        if (fabs(m0_hF) > Fs * stuck_p(a, remaining * i / Kg, hT, md)) {
-            k = i - 1;
-            break;
-        }
-    }
+    int first = scan_breakaway(a, remaining, Kg, hT, fabs(m0_hF), Fs, md, scan);
+    int k = first < 0 ? -1 : first - 1;
     if (k < 0) {
         stuck_a(a, remaining * Kg / Kg, hT, md, work);  /* the grid's last point, as numpy */
         for (int m = 0; m < M; m++)
