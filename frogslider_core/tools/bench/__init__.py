@@ -263,6 +263,11 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         R["tau_end"].append(row)
         log(f"tau_end {T:g}: core {row['core']:.3g} s, volterra(N={NV}) {row['volterra']:.3g} s")
 
+    # --- light plates (SPEC §10's default plate) ---------------------------------------------
+    from .lightplates import light_plates
+    R["light_plates"] = light_plates(scene.tol, cfg.repeats)
+    log("light plates: " + ", ".join(f"{r['case']} {r['ratio']:.1f}x" for r in R["light_plates"]))
+
     # --- profile ------------------------------------------------------------------------
     if cfg.profile:
         log("profiling the core")

@@ -122,6 +122,13 @@ def analyse(R: dict, cfg: Config) -> None:
     else:
         T.append(dict(name="per-doStep overhead <= 1.1x the trivial FMU's", ok=None,
                       detail="FMU not run"))
+    lp = R.get("light_plates")
+    if lp:
+        si = lp[-1]
+        T.append(dict(name="the SI default plate (tau 0..20) <= 3x the paper's eps1 = 800 scene "
+                           "(core)", ok=si["ratio"] <= 3.0, ratio=si["ratio"],
+                      detail=f"{si['cpu']:.3g} s, {si['steps']} steps, {si['events']} events vs "
+                             f"{lp[0]['cpu']:.3g} s, {lp[0]['steps']} steps"))
     cs = R.get("cold_start")
     if cs and not cs.get("error"):
         for key, goal, what in (("fresh", 1.3, "a fresh process running the paper scene"),
@@ -250,6 +257,18 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
                                       ("mol", "baseline s"), ("volterra_N", "Volterra N"),
                                       ("volterra", "Volterra s")]), "",
               "![scaling](scaling.png)", ""]
+    if R.get("light_plates"):
+        L += ["## Light plates", "",
+              "tau 0..20 in steps of 0.05 at the scene's tolerance, the paper case otherwise "
+              "(`tools/bench/lightplates.py`); the SI FMU's default plate is PlateSI() mapped to "
+              "tau with its default inputs. Each slip of a light plate is a flash of "
+              "~eps1^-1/2 in tau: the steps go into the flashes, and the step coefficients of "
+              "their ever-new step sizes are computed afresh.", "",
+              "| case | eps1 | CPU s | ratio to eps1 = 800 | steps | events |",
+              "|---|---|---|---|---|---|"]
+        L += [f"| {r['case']} | {r['eps1']:.3g} | {r['cpu']:.3g} | {r['ratio']:.1f} | "
+              f"{r['steps']} | {r['events']} |" for r in R["light_plates"]]
+        L += [""]
     cs = R.get("cold_start")
     if cs:
         L += ["## Cold start", "",
