@@ -79,6 +79,7 @@ def test_bench_smoke_writes_the_report(tmp_path):
     vol = [r["err"] for r in R["rows"] if r["family"].startswith("Volterra")]
     assert vol == sorted(vol, reverse=True)
     lines = bench.target_lines(R)
-    assert len(lines) == 4 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
+    assert any("SI default plate" in ln for ln in lines)
+    assert len(lines) == 5 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
                                    for ln in lines)
     assert R["reference"]["cross"]["err"] < 1e-6
