@@ -299,6 +299,9 @@ class NumpyFrogSlider(FrogSlider):
             if s["stuck"]:
                 ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
                 steps += 1
+            elif self._raw_pressure(s["a"], h_T) <= 0.0:
+                ev = self._advance_open(s, remaining, h_F, h_T, xtol)
+                steps += 1
             else:
                 try:
                     ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol)
@@ -350,6 +353,66 @@ class NumpyFrogSlider(FrogSlider):
         self._start_slip(s, h_F)
         return True
 
+    def _raw_pressure(self, a, h_T) -> float:
+        """The mean temperature before the walls' unilateral cut: p = max(0, this)."""
+        return float(self.modes.w_p @ a) + self.modes.tail_p * self.params.Bi * h_T
+
+    def _advance_open(self, s, remaining, h_F, h_T, xtol) -> bool:
+        """Open contact while slipping (csrc/fs_stick.c, fs_advance_open): the modes in the
+        stuck phase's closed form, the plate under the drive alone, until just past the
+        reclosing, a stop (an event) or the end of the interval."""
+        P = self.params
+        d, u0, a0 = s["direction"], s["u"], s["a"]
+        acc = P.eps1 * (d * P.m0 * h_F)
+        s_stop = u0 / -acc if acc < 0.0 else math.inf
+        stop = s_stop <= remaining
+        S = s_stop if stop else remaining
+        s_end, closed = S, False
+        if S > 0.0:
+            K = int(min(512, max(4, math.ceil(S / 0.005))))
+            grid = S * np.arange(1, K + 1) / K
+            raw = self._stuck_modes(a0, grid, h_T) @ self.modes.w_p + \
+                self.modes.tail_p * P.Bi * h_T
+            up = np.nonzero(raw > 0.0)[0]
+            if up.size:
+                k = int(up[0])
+                lo = 0.0 if k == 0 else float(grid[k - 1])
+                s_end, closed = self._locate_reclose(a0, h_T, lo, float(grid[k]), xtol), True
+        s["a"] = self._stuck_modes(a0, np.array([s_end]), h_T)[0]
+        s["z"] += d * (u0 * s_end + 0.5 * acc * s_end * s_end)
+        s["t"] += s_end
+        s["trusted_inputs"] = None
+        if closed or not stop:
+            s["u"] = max(0.0, u0 + acc * s_end)
+            return False
+        s["u"] = 0.0
+        if holds_stick(P.m0 * h_F, self.F_static, self._pressure(s["a"], 0.0, h_T)):
+            s["stuck"] = True
+        else:
+            s["direction"] = slip_direction(P.m0 * h_F, -d)
+        return True
+
+    def _locate_reclose(self, a0, h_T, lo, hi, xtol) -> float:
+        """First s in (lo, hi] with p_raw(s) > 0 on the closed form (_locate_breakaway's Newton
+        with p_raw' = w_p . (c g - lam a)); the bracket's right end: just past the reclosing."""
+        m, P = self.modes, self.params
+        guess = 0.5 * (lo + hi)
+        for _ in range(100):
+            a = self._stuck_modes(a0, np.array([guess]), h_T)[0]
+            v = self._raw_pressure(a, h_T)
+            if v > 0.0:
+                hi = guess
+            else:
+                lo = guess
+            if hi - lo <= xtol:
+                break
+            dv = float(m.w_p @ (m.c * (P.Bi * h_T) - m.lam * a))
+            nxt = guess - v / dv if dv != 0.0 else 0.5 * (lo + hi)
+            if abs(nxt - guess) <= xtol:
+                nxt = guess + xtol if hi == guess or guess == lo else nxt
+            guess = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+        return hi
+
     def _locate_breakaway(self, a0, h_T, drive, lo, hi, xtol) -> float:
         """First ds in (lo, hi] with F_static p(ds) < |m0 h_F| (p from the closed form, falling
         there): Newton on p(ds) = drive / F_static with p' = w_p . (c g - lam a), kept in the
@@ -390,6 +453,9 @@ class NumpyFrogSlider(FrogSlider):
         prob = SlipProblem(P.eps1, P.gamma, P.Bi, d * P.m0 * h_F, h_T, d, self.law)
         a0, z0, u0 = s["a"], s["z"], s["u"]
         f0 = self.law.scalar(u0)
+        gain0 = P.gamma * f0 * u0
+        if self._raw_pressure(a0, h_T) > 0.0 and 1.0 - self.modes.tail_p * gain0 <= 0.5:
+            raise HeatBeyondResolution(gain0)  # the start's heat gain is beyond the modes
         p0 = self._pressure(a0, P.gamma * f0 * u0, h_T)
         start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * LTOL_FACTOR

@@ -109,6 +109,9 @@ FS_HIDDEN int fs_solve(double h, const double *a0, double z0, double u0, double 
                        double *res, double *gain_out);
 
 /* fs_stick.c */
+FS_HIDDEN int fs_contact_open(const double *a, double hT, const fs_model *md);
+FS_HIDDEN int fs_advance_open(fs_state *st, double *a, double remaining, double h_F, double hT,
+                              double xtol, const fs_model *md, double *work, double *scan);
 FS_HIDDEN int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
                                double xtol, const fs_model *md, double *work, double *scan);
 

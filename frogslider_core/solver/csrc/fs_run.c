@@ -118,6 +118,10 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
             ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                   ctx->c->bufa);  /* the slip buffers, free while stuck */
             steps += 1;
+        } else if (fs_contact_open(wa, hT, md)) {
+            ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
+                                 ctx->c->bufa);
+            steps += 1;
         } else {
             int64_t ns = 0;
             r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);

@@ -105,9 +105,9 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         return FS_BAIL_LAW;
     double p0 = fs_pressure(a, gamma * f0 * u0, hT, md);
     dg->p = p0;
-    if (p0 < 0.0) {
+    if (p0 < 0.0) {  /* the start's heat gain is already beyond the modes: refine them */
         dg->heat_gain = gamma * f0 * u0;
-        return FS_BAIL_PRESSURE;
+        return FS_BAIL_HEAT;
     }
     /* the start's flux g and u' (the Newton's first guess in every solve of this step) */
     double sg = Bi * hT + gamma * f0 * u0 * p0, sf = eps1 * (drive - f0 * p0);

@@ -124,3 +124,121 @@ int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, doub
     fs_start_slip(st, m0_hF);
     return 1;
 }
+
+/* p_raw = w_p . a + tail_p Bi h_T: the mean temperature before the walls' unilateral cut */
+static double raw_pressure(const double *a, double hT, const fs_model *md)
+{
+    double acc = 0.0;
+    for (int m = 0; m < md->M; m++)
+        acc += md->w_p[m] * a[m];
+    return acc + md->tail_p * md->Bi * hT;
+}
+
+int fs_contact_open(const double *a, double hT, const fs_model *md)
+{
+    return raw_pressure(a, hT, md) <= 0.0;
+}
+
+/* First grid index i in 1..Kg with p_raw(S i / Kg) > 0 (the contact recloses), or -1; the
+ * recurrences of scan_breakaway, a point too close to 0 decided by the closed form. */
+static int scan_reclose(const double *a0, double S, int Kg, double hT, const fs_model *md,
+                        double *scan, double *work)
+{
+    const int M = md->M;
+    const double ds = S / Kg, gain = md->Bi * hT, tail = md->tail_p * md->Bi * hT;
+    double *r = scan, *S1 = scan + M, *E = scan + 2 * M, *Sm = scan + 3 * M;
+    for (int m = 0; m < M; m++) {
+        double z = -ds * md->lam[m];
+        r[m] = exp(z);
+        S1[m] = ds * (z == 0.0 ? 1.0 : expm1(z) / z);
+        E[m] = 1.0;
+        Sm[m] = 0.0;
+    }
+    for (int i = 1; i <= Kg; i++) {
+        double acc = 0.0, size = fabs(tail);
+        for (int m = 0; m < M; m++) {
+            E[m] *= r[m];
+            Sm[m] = r[m] * Sm[m] + S1[m];
+            double term = (E[m] * a0[m] + Sm[m] * (gain * md->c[m])) * md->w_p[m];
+            acc += term;
+            size += fabs(term);
+        }
+        double v = acc + tail;
+        if (fabs(v) <= 1e-10 * size) {  /* too close to call: the closed form itself */
+            stuck_a(a0, S * i / Kg, hT, md, work);
+            v = raw_pressure(work, hT, md);
+        }
+        if (v > 0.0)
+            return i;
+    }
+    return -1;
+}
+
+/* The open contact while slipping (p_raw <= 0: no pressure, no friction, no heat). The modes
+ * evolve in the closed form of the stuck phase (g = Bi h_T) and the plate under the drive alone,
+ * u = u0 + eps1 drive s, z = z0 + d (u0 s + eps1 drive s^2 / 2), exactly: no collocation step
+ * straddles the kink of p where the contact closes. The phase ends just past the reclosing
+ * (located on the closed form like the break-away), at a stop (u = 0 under a drive against the
+ * motion: an event, then stick or reversal as in SPEC §3) or at the end of the interval.
+ * Returns 1 on an event. */
+int fs_advance_open(fs_state *st, double *a, double remaining, double h_F, double hT,
+                    double xtol, const fs_model *md, double *work, double *scan)
+{
+    const int M = md->M;
+    const double d = st->direction, u0 = st->u;
+    const double acc = md->eps1 * (d * md->m0 * h_F);  /* u' along the slip direction */
+    const double s_stop = acc < 0.0 ? u0 / -acc : INFINITY;
+    const int stop = s_stop <= remaining;
+    const double S = stop ? s_stop : remaining;
+    double s_end = S;
+    int closed = 0;
+    if (S > 0.0) {
+        double kg = ceil(S / 0.005);
+        kg = PYMIN(512.0, PYMAX(4.0, kg));
+        int Kg = (int)kg;
+        int first = scan_reclose(a, S, Kg, hT, md, scan, work);
+        if (first > 0) {
+            double lo = first == 1 ? 0.0 : S * (first - 1) / Kg;
+            double hi = S * first / Kg;
+            double guess = 0.5 * (lo + hi);
+            for (int it = 0; it < 100; it++) {
+                stuck_a(a, guess, hT, md, work);
+                double v = raw_pressure(work, hT, md);
+                if (v > 0.0)
+                    hi = guess;
+                else
+                    lo = guess;
+                if (hi - lo <= xtol)
+                    break;
+                double dv = 0.0;
+                for (int m = 0; m < M; m++)
+                    dv += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
+                double nxt = dv != 0.0 ? guess - v / dv : 0.5 * (lo + hi);
+                if (fabs(nxt - guess) <= xtol) {
+                    if (hi == guess || guess == lo)
+                        nxt = guess + xtol;
+                }
+                guess = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
+            }
+            s_end = hi;  /* just past the reclosing */
+            closed = 1;
+        }
+    }
+    stuck_a(a, s_end, hT, md, work);
+    for (int m = 0; m < M; m++)
+        a[m] = work[m];
+    st->z += d * (u0 * s_end + 0.5 * acc * s_end * s_end);
+    st->t += s_end;
+    st->trusted = 0;  /* a new phase: the step size is estimated again */
+    if (closed || !stop) {
+        st->u = PYMAX(0.0, u0 + acc * s_end);
+        return 0;
+    }
+    st->u = 0.0;  /* the stop */
+    double m0_hF = md->m0 * h_F;
+    if (fabs(m0_hF) <= md->F_static * fs_pressure(a, 0.0, hT, md))
+        st->stuck = 1;
+    else
+        st->direction = fs_slip_direction(m0_hF, -d);
+    return 1;
+}
