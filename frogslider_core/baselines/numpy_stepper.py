@@ -23,7 +23,7 @@ from ..solver.collocation import method_constants
 from ..solver.cstepper import FsState
 from ..model.parameters import OUTPUTS
 from ..model.validation import check_finite
-from ..solver.stepper import H_MAX, LTOL_FACTOR, FrogSlider, SolverError
+from ..solver.stepper import H_MAX, LTOL_FACTOR, FrogSlider, SolverError, quantize_step
 
 
 class _StepCollapse(ArithmeticError):
@@ -489,7 +489,8 @@ class NumpyFrogSlider(FrogSlider):
                 err = math.inf
             if err <= 1.0:
                 break
-            h *= max(0.1, 0.9 * err ** -expo) if math.isfinite(err) else 0.25
+            h = quantize_step(h * max(0.1, 0.9 * err ** -expo)) if math.isfinite(err) else \
+                h * 0.25
             if h < 1e-14 * max(1.0, s["t"]):
                 raise _StepCollapse(f"step size underflow at tau = {s['t']!r} (zdot = {d * u0:.6g}, "
                                     f"p = {start[0]:.6g}): the slip is faster than the solver "
@@ -498,11 +499,12 @@ class NumpyFrogSlider(FrogSlider):
         if not trusted:
             fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
             if h < remaining:
-                s["h_next"] = min(h * fac, H_MAX)
+                s["h_next"] = quantize_step(min(h * fac, H_MAX))
             else:  # cut short by the communication point: it may not shrink the next step, and
                 # what its error allows lets h_next grow (4x per estimate) past small steps
                 allowed = math.inf if err == 0.0 else 0.9 * h * err ** -expo
-                s["h_next"] = max(s["h_next"], min(allowed, 4.0 * s["h_next"], H_MAX))
+                s["h_next"] = max(s["h_next"],
+                                  quantize_step(min(allowed, 4.0 * s["h_next"], H_MAX)))
             s["trusted_inputs"] = [h_F, h_T]
         a1, z1, u1 = sol.a_end, sol.z_end, float(sol.U[-1])
         event, h_neg = u1 < 0.0, h

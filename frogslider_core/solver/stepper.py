@@ -44,6 +44,21 @@ def _at(arr: np.ndarray, i: int, ptype=cstepper._PD):
     return ctypes.cast(arr.ctypes.data + i * arr.itemsize, ptype)
 
 
+_GRID = (0.5, 0.5946035575013605, 0.7071067811865476, 0.8408964152537145)  # 2^(j/4) / 2
+
+
+def quantize_step(h: float) -> float:
+    """A step length rounded down to the step-size grid 2^(j/4) 2^e (csrc/fs_slip.c, quantize):
+    the slips of a run then take steps of repeating lengths, whose coefficients are cached."""
+    if not (h > 0.0 and math.isfinite(h)):
+        return h
+    m, e = math.frexp(h)
+    j = 3
+    while j > 0 and m < _GRID[j]:
+        j -= 1
+    return math.ldexp(_GRID[j], e)
+
+
 def cache_slots(n_modes: int) -> int:
     """Slots of the step-coefficient cache (least recently used replaced): 64 at the default
     mode count, fewer for many modes (a slot holds ~16 n_modes doubles)."""

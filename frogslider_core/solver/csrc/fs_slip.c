@@ -2,6 +2,24 @@
  * Newton on the step length (slider._advance_slip, _locate_stop; stepper_kernel._advance_slip). */
 #include "fs_internal.h"
 
+/* The step-size grid: a step length rounded down to a quarter octave, 2^(j/4) 2^e (exact
+ * constants: the same grid on every platform). The slips of a run then take steps of repeating
+ * lengths, whose coefficients (O(modes) work each) come from the cache: a light plate's flashes
+ * otherwise take thousands of steps of ever-new lengths. */
+static double quantize(double h)
+{
+    static const double q[4] = {0.5, 0.5946035575013605, 0.7071067811865476,
+                                0.8408964152537145};  /* 2^(j/4) / 2 */
+    if (!(h > 0.0) || !isfinite(h))
+        return h;
+    int e;
+    double m = frexp(h, &e);  /* h = m 2^e, m in [0.5, 1) */
+    int j = 3;
+    while (j > 0 && m < q[j])
+        j--;
+    return ldexp(q[j], e);
+}
+
 /* one quantity's share of the step-doubling estimate: |d| / (2^order - 1) / (ltol (1 + |v|)) */
 static double scaled(double v, double d, double den, double ltol)
 {
@@ -156,7 +174,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         }
         if (isfinite(err)) {
             double fac = 0.9 * pow(err, -expo);
-            h *= PYMAX(0.1, fac);
+            h = quantize(h * PYMAX(0.1, fac));
         } else {
             h *= 0.25;
         }
@@ -176,12 +194,12 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         }
         if (h < remaining) {
             double hn = h * fac;
-            st->h_next = PYMIN(hn, md->h_max);
+            st->h_next = quantize(PYMIN(hn, md->h_max));
         } else {
             double allowed = err == 0.0 ? INFINITY : 0.9 * h * pow(err, -expo);
             double cap = 4.0 * st->h_next;
             double lim = PYMIN(allowed, cap);
-            lim = PYMIN(lim, md->h_max);
+            lim = quantize(PYMIN(lim, md->h_max));
             st->h_next = PYMAX(st->h_next, lim);
         }
         st->trusted = 1;
