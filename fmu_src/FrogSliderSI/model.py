@@ -41,9 +41,6 @@ class Model(Slave):
         opts = {"tol": self._tolerance} if self._tolerance else {}
         return FrogSlider(plate.parameters(), options=SolverOptions(**opts))
 
-    def fmu_time(self, core: FrogSlider) -> float:
-        return self._plate.t(core.time)
-
     def advance(self, core: FrogSlider, dt: float) -> None:
         p, v = self._plate, self.values
         core.advance(p.tau(dt), p.h_F(v["F"]), p.h_T(v["T_amb"]))

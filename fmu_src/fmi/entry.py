@@ -14,70 +14,69 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-PROTOCOL = 1
+PROTOCOL = 2
 INFO_FILE = "frogslider_fmu.json"   # in resources/: {"model", "build", "package"}
 PACKAGE = "frogslider_fmu"          # resources/frogslider_fmu/: fmi/, <model>/, frogslider_core/
 
 TEMPLATE = '''"""pythonfmu's entry module of the {model} FMU (written by build_fmu.py from
-fmu_src/fmi/entry.py). It only dispatches: each instance runs the code of its own FMU (see there)."""
-import importlib.util as _util
-import json as _json
-import sys as _sys
-from pathlib import Path as _Path
-
-from pythonfmu import Fmi2Slave as _Fmi2Slave
-
-_PROTOCOL = {protocol}
-
-
-def _implementation(kwargs):
-    """The slave class of the FMU whose resources these are (its package loaded once)."""
-    folder = _Path(kwargs["resources"])
-    info = _json.loads((folder / "{info}").read_text())
-    name = "_frogslider_fmu_" + info["build"]
-    pkg = _sys.modules.get(name)
-    if pkg is None:
-        init = folder / info["package"] / "__init__.py"
-        spec = _util.spec_from_file_location(name, init,
-                                             submodule_search_locations=[str(init.parent)])
-        pkg = _util.module_from_spec(spec)
-        _sys.modules[name] = pkg
-        try:
-            spec.loader.exec_module(pkg)
-        except BaseException:
-            del _sys.modules[name]
-            raise
-    if kwargs.get("instance_name") != "dummyInstance":  # (the builder removes its own entry)
-        # pythonfmu adds the resources folder to sys.path at every instantiation
-        while str(folder) in _sys.path:
-            _sys.path.remove(str(folder))
-    return pkg.slave_class(info)
-
-
-def _decode(data):
-    """A serialized FMU state, decoded by the code of the build that wrote it."""
-    head = bytes(data[:200]).split(b"\\n", 2)
-    build = head[1].decode("ascii", "replace") if len(head) > 2 else ""
-    pkg = _sys.modules.get("_frogslider_fmu_" + build)
-    if pkg is None:
-        return _Rejected("fmi2DeSerializeFMUstate: not a state of an FMU loaded in this process "
-                         "(another build or version, or damaged bytes)")
-    return pkg.decode_state(data)
-
-
-class _Rejected:
-    def __init__(self, reason):
-        self.reason = reason
-
-    def to_bytes(self):
-        return b"\\x00" + self.reason.encode("utf-8", "replace")
-
-
-if getattr(globals().get("{model}"), "_protocol", None) == _PROTOCOL:
-    {model} = globals()["{model}"]  # pythonfmu runs this text again: keep the one class
+fmu_src/fmi/entry.py). It only dispatches: each instance runs the code of its own FMU (see there).
+pythonfmu runs this text again at every instantiation, in the first such module's namespace: then
+only the first line's branch runs, and binds the one class again (nothing new is created)."""
+if getattr(globals().get("{model}"), "_protocol", None) == {protocol}:
+    {model} = globals()["{model}"]
+    # pythonfmu 0.7 releases a reference to this namespace that it never took, once per
+    # instantiation: take one for it (8 bytes), or the namespace is freed under the class
+    {model}._namespace_refs.append(globals())
 else:
+    import sys as _sys
+
+    from pythonfmu import Fmi2Slave as _Fmi2Slave
+
+    def _implementation(kwargs):
+        """The slave class of the FMU whose resources these are (its package loaded once)."""
+        import importlib.util as util
+        import json
+        from pathlib import Path
+        folder = Path(kwargs["resources"])
+        info = json.loads((folder / "{info}").read_text())
+        name = "_frogslider_fmu_" + info["build"]
+        pkg = _sys.modules.get(name)
+        if pkg is None:
+            init = folder / info["package"] / "__init__.py"
+            spec = util.spec_from_file_location(name, init,
+                                                submodule_search_locations=[str(init.parent)])
+            pkg = util.module_from_spec(spec)
+            _sys.modules[name] = pkg
+            try:
+                spec.loader.exec_module(pkg)
+            except BaseException:
+                del _sys.modules[name]
+                raise
+        if kwargs.get("instance_name") != "dummyInstance":  # (the builder removes its own entry)
+            # pythonfmu adds the resources folder to sys.path at every instantiation
+            while str(folder) in _sys.path:
+                _sys.path.remove(str(folder))
+        return pkg.slave_class(info)
+
+    def _decode(data):
+        """A serialized FMU state, decoded by the code of the build that wrote it (never
+        raises: an exception here would be fmi2Fatal)."""
+        try:
+            head = bytes(data[:200]).split(b"\\n", 2)
+            build = head[1].decode("ascii", "replace") if len(head) > 2 else ""
+            pkg = _sys.modules.get("_frogslider_fmu_" + build)
+            if pkg is None:
+                return {model}._Rejected("fmi2DeSerializeFMUstate: not a state of an FMU loaded "
+                                         "in this process (another build or version, or damaged "
+                                         "bytes)")
+            return pkg.decode_state(data)
+        except BaseException as e:  # noqa: BLE001
+            return {model}._Rejected(f"fmi2DeSerializeFMUstate: damaged state "
+                                     f"({{type(e).__name__}})")
+
     class {model}(_Fmi2Slave):
-        _protocol = _PROTOCOL
+        _protocol = {protocol}
+        _namespace_refs = []  # see the module docstring
 
         def __new__(cls, **kwargs):
             return _implementation(kwargs)(**kwargs)
@@ -92,6 +91,13 @@ else:
         @staticmethod
         def _fmu_state_from_bytes(data):
             return _decode(data)
+
+        class _Rejected:
+            def __init__(self, reason):
+                self.reason = reason
+
+            def to_bytes(self):
+                return b"\\x00" + self.reason.encode("utf-8", "replace")
 '''
 
 

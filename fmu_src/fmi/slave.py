@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import weakref
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
@@ -71,8 +72,9 @@ def decode_state(data: bytes, model: str, build: str):
                              f"bytes, no header)")
     try:
         payload = json.loads(data[len(STATE_MAGIC):].split(b"\n", 1)[1].decode("utf-8"))
-    except (IndexError, UnicodeDecodeError, ValueError) as e:
-        return RejectedState(f"fmi2DeSerializeFMUstate: damaged state ({e})")
+    except (IndexError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        return RejectedState(f"fmi2DeSerializeFMUstate: damaged state ({type(e).__name__}: "
+                             f"{str(e)[:200]})")
     if not isinstance(payload, dict):
         return RejectedState("fmi2DeSerializeFMUstate: damaged state (not an object)")
     if payload.get("model") != model or payload.get("build") != build:
@@ -137,10 +139,6 @@ class Slave(Fmi2Slave):
     def outputs(self, core) -> dict:
         raise NotImplementedError
 
-    def fmu_time(self, core) -> float:
-        """The core's time in the FMU's time unit, from the start of the experiment."""
-        return core.time
-
     def core_state(self, core) -> dict:
         return core.get_state()
 
@@ -184,14 +182,18 @@ class Slave(Fmi2Slave):
         return self._cache[1]
 
     def _getter(self, v: fv.Var):
+        # through a weak reference: no reference cycle instance -> vars -> getter -> instance,
+        # so fmi2FreeInstance frees the instance (and the core's C memory) at once, not at the
+        # next cyclic garbage collection
+        ref, name = weakref.ref(self), v.name
         if v.causality == "output":
             default = False if v.type == "Boolean" else 0.0
 
             def get():
-                out = self._outputs_now()
-                return default if out is None else out[v.name]  # never NaN: the call errs
+                out = ref()._outputs_now()
+                return default if out is None else out[name]  # never NaN: the call errs
             return get
-        return lambda: self.values[v.name]
+        return lambda: ref().values[name]
 
     # ---------------------------------------------------------------- typed access
     def get_real(self, vrs):
@@ -298,11 +300,7 @@ class Slave(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size >= 0.0):
             self.fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
             return True
-        t = self._t0 + self.fmu_time(core)
-        if not abs(current_time - t) <= 1e-9 * max(1.0, abs(t)):  # (NaN fails too)
-            self.fail(f"fmi2DoStep at currentCommunicationPoint = {current_time!r}, but the FMU "
-                      f"is at t = {t!r}")
-            return True
+        # the communication point itself is the shim's to check (the last successful time)
         error = self.check_inputs(self.values)
         if error:
             self.fail(f"fmi2DoStep: {error}")

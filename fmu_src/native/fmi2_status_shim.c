@@ -662,7 +662,9 @@ static void bookkeeping_to(Handle* h, const Shim* s) {
 }
 
 /* Serialized: a 32-byte header (magic, model state, start time, last successful time, last
- * doStep status; native byte order) followed by the inner library's bytes. */
+ * doStep status, a checksum; native byte order) followed by the inner library's bytes. The
+ * checksum (32-bit FNV-1a over the header's first 28 bytes and the inner bytes) turns a flipped
+ * bit or a truncation anywhere into an fmi2Error at fmi2DeSerializeFMUstate. */
 #define HEADER_SIZE 32
 static const char header_magic[4] = {'F', 'S', 'H', '1'};
 static void header_write(fmi2Byte* b, const Handle* h) {
@@ -673,6 +675,15 @@ static void header_write(fmi2Byte* b, const Handle* h) {
     memcpy(b + 16, &h->time, 8);
     memcpy(b + 24, &last, 4);
     memcpy(b + 28, &zero, 4);
+}
+static uint32_t state_checksum(const fmi2Byte* b, size_t n) {
+    uint32_t x = 2166136261u;
+    for (size_t i = 0; i < n; i++) {
+        if (i == 28) i = HEADER_SIZE;  /* skip the checksum itself */
+        if (i >= n) break;
+        x = (x ^ (unsigned char)b[i]) * 16777619u;
+    }
+    return x;
 }
 static int header_read(const fmi2Byte* b, size_t n, Handle* h) {
     int32_t st, last;
@@ -791,6 +802,8 @@ EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi
         header_write(bytes, h);
         /* exactly n: pythonfmu copies as many bytes as it is told, beyond its own if need be */
         st = in_fmi2SerializeFMUstate(s->inner, h->inner, bytes + HEADER_SIZE, n);
+        uint32_t sum = state_checksum(bytes, HEADER_SIZE + n);
+        memcpy(bytes + 28, &sum, 4);
     }
     mutex_unlock(&registry_lock);
     END
@@ -807,6 +820,12 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[
     if (!header_read(bytes, size, &hdr))
         FAIL("fmi2DeSerializeFMUstate: %zu bytes that are not a state serialized by this FMU "
              "(no valid shim header)", size);
+    {
+        uint32_t sum;
+        memcpy(&sum, bytes + 28, 4);
+        if (sum != state_checksum(bytes, size))
+            FAIL("fmi2DeSerializeFMUstate: the %zu bytes are damaged (checksum mismatch)", size);
+    }
     mutex_lock(&registry_lock);
     fmi2FMUstate in = NULL;
     st = in_fmi2DeSerializeFMUstate(s->inner, bytes + HEADER_SIZE, size - HEADER_SIZE, &in);

@@ -322,7 +322,8 @@ class NumpyFrogSlider(FrogSlider):
                                   f"= {opts.tol!r}, or raise max_steps")
             if events > opts.max_events:
                 raise SolverError(f"more than max_events = {opts.max_events} stick/slip events in "
-                                  f"one advance at tau = {s['t']!r} (Zeno-like chattering)")
+                                  f"one advance at tau = {s['t']!r} (chattering, or a step too "
+                                  f"long for one call: split it)")
         s["t"] = t_end
         s["n_steps"] += steps
 

@@ -19,8 +19,10 @@ class SolverOptions:
     tol: float = 1e-6
     n_modes: int | None = None
     p_max: float = 1e6
-    max_steps: int = 1_000_000
-    max_events: int = 100_000
+    # a few seconds of work per advance at most: a master's doStep of 1e6 (or a storm) ends in a
+    # clear error, not a call that runs for minutes (a long run takes many steps)
+    max_steps: int = 200_000
+    max_events: int = 10_000
     outputs: tuple = OUTPUTS
 
     def __post_init__(self):

@@ -357,7 +357,8 @@ class FrogSlider:
                     f"max_steps")
         if c == cstepper.EVENTS:
             return (f"more than max_events = {o.max_events} stick/slip events in one advance from "
-                    f"tau = {self.time!r} (Zeno-like chattering)")
+                    f"tau = {self.time!r} (chattering, or a step too long for one call: split "
+                    f"it)")
         if c == cstepper.CONTROL:
             return f"step-size control failed at tau = {rep.t!r} (h = {rep.h!r})"
         if c == cstepper.STOP:

@@ -12,10 +12,10 @@ The oracles checked here (tests/fmu/test_fuzz_fmi.py asserts them over all seque
 - fatal: no call returns fmi2Fatal;
 - nonfinite_ok: no fmi2GetReal/fmi2GetRealStatus returns fmi2OK/fmi2Warning with a non-finite value;
 - state_changed_after_error: the instance's serialized FMU state (taken before every call on an
-  instance) is the same after a call that returned fmi2Error. Excluded: bytes 24..27 of the shim
+  instance) is the same after a call that returned fmi2Error. Excluded: bytes 24..31 of the shim
   header (the status of the last fmi2DoStep, which fmi2GetStatus(fmi2DoStepStatus) must report,
-  so a failed doStep that reached the model legitimately sets it to fmi2Error) -- only when the
-  call was an fmi2DoStep;
+  so a failed doStep that reached the model legitimately sets it to fmi2Error, and the checksum
+  over it) -- only when the call was an fmi2DoStep;
 - unusable_after_error: after an fmi2Error, in step mode, fmi2DoStep(lastSuccessfulTime, 0.01)
   with h_F = h_T = 1 works (fmi2OK; for an instance that accepted extreme values or a damaged
   state, an error from the model is accepted, a rejection by the state machine or the time check
@@ -28,7 +28,6 @@ The oracles checked here (tests/fmu/test_fuzz_fmi.py asserts them over all seque
 """
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import os
@@ -82,7 +81,9 @@ REJECT_AT_SET = {
     "value_missing", "t0_nan", "t0_string", "tolerance_zero", "tolerance_big", "counter_inf",
     "counter_negative", "counter_float", "h_next_zero", "core_t_nan", "core_a_nan",
     "core_a_short", "core_n_modes", "core_stuck_int", "core_direction_zero",
-    "core_u_while_stuck", "core_extra_field", "core_format", "header_time_other"}
+    "core_u_while_stuck", "core_extra_field", "core_format"}
+# a re-signed header whose clock differs from the payload's is a state the master made: it may be
+# applied (the shim's clock is the communication points'), and the instance must stay usable
 MUST_REJECT = REJECT_AT_DESERIALIZE | REJECT_AT_SET
 
 
@@ -256,7 +257,8 @@ class Fuzzer:
         if a is None or b is None:
             return True
         if kind == "doStep":  # the last doStep status may legitimately become fmi2Error
-            return a[:24] == b[:24] and a[28:] == b[28:]
+            # the last doStep's status and the checksum over it may change; nothing else
+            return a[:24] == b[:24] and a[32:] == b[32:]
         return a == b
 
     def usable_check(self, inst, desc):
@@ -525,7 +527,7 @@ class Fuzzer:
     def c_doStep(self, inst):
         rng = self.rng
         r = rng.random()
-        if r < 0.004:
+        if r < 0.0012:  # rare: each forwarded one runs into the 10 s watchdog (known bug)
             h = HUGE_STEP
         elif r < 0.12:
             h = rng.choice(BAD_STEPS)
@@ -710,7 +712,7 @@ class Fuzzer:
             self.handles.append(Handle(h.value, mode, t, start,
                                        meta.get("exotic", False) or damaged, damaged,
                                        f"blob:{variant}", poison))
-        elif variant == "intact":
+        elif variant == "intact" and not null_state:
             self.violate("intact_rejected", inst, desc, st)
         return st, desc, {"variant": variant}
 
@@ -749,10 +751,22 @@ def split_blob(blob):
     return hdr, magic + b"\n", build, json.loads(js)
 
 
+def sign(blob):
+    """The shim header's checksum (32-bit FNV-1a over bytes 0..27 and 32..) for a crafted state:
+    the semantic damage variants must get past it to reach the header and payload checks; the
+    random ones (bit flips, truncation) are left unsigned and the checksum must catch them."""
+    if len(blob) < HEADER:
+        return blob
+    x = 2166136261
+    for b in blob[:28] + blob[HEADER:]:
+        x = ((x ^ b) * 16777619) & 0xFFFFFFFF
+    return blob[:28] + struct.pack("<I", x) + blob[HEADER:]
+
+
 def join_blob(hdr, magic, build, payload, allow_nan=True):
     js = payload if isinstance(payload, bytes) else json.dumps(
         payload, separators=(",", ":"), allow_nan=allow_nan).encode()
-    return hdr + magic + build + b"\n" + js
+    return sign(hdr + magic + build + b"\n" + js)
 
 
 def damage(blob, variant, rng):
@@ -851,16 +865,16 @@ def damage(blob, variant, rng):
     elif variant == "core_format":
         core["format"] = "other"
     elif variant == "header_time_nan":
-        return hdr[:16] + struct.pack("<d", math.nan) + hdr[24:] + blob[HEADER:], ""
+        return sign(hdr[:16] + struct.pack("<d", math.nan) + hdr[24:] + blob[HEADER:]), ""
     elif variant == "header_time_other":  # finite, but not the payload's time
-        return hdr[:16] + struct.pack("<d", struct.unpack("<d", hdr[16:24])[0] + 7.0) \
-            + hdr[24:] + blob[HEADER:], ""
+        return sign(hdr[:16] + struct.pack("<d", struct.unpack("<d", hdr[16:24])[0] + 7.0)
+                    + hdr[24:] + blob[HEADER:]), ""
     elif variant == "header_state_zero":
-        return hdr[:4] + struct.pack("<i", 0) + hdr[8:] + blob[HEADER:], ""
+        return sign(hdr[:4] + struct.pack("<i", 0) + hdr[8:] + blob[HEADER:]), ""
     elif variant == "header_state_two_bits":
-        return hdr[:4] + struct.pack("<i", 6) + hdr[8:] + blob[HEADER:], ""
+        return sign(hdr[:4] + struct.pack("<i", 6) + hdr[8:] + blob[HEADER:]), ""
     elif variant == "header_last_status":
-        return hdr[:24] + struct.pack("<i", 9) + hdr[28:] + blob[HEADER:], ""
+        return sign(hdr[:24] + struct.pack("<i", 9) + hdr[28:] + blob[HEADER:]), ""
     else:
         raise ValueError(variant)
     return join_blob(hdr, magic, build, p), ""

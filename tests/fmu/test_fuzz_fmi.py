@@ -10,22 +10,19 @@ read, the serialized FMU state unchanged by every fmi2Error (except the shim hea
 status after a failed doStep, see fuzz_child.py), the instance usable after every fmi2Error, and
 the call-order, time, handle and damaged-state checks of fuzz_child.py.
 
-Known product bugs (each reproduced on its own by the strict xfail tests below) are classified,
-so that the fuzz test fails with KnownProductBugs (an expected failure) only while they are the
-only findings; anything else fails it as usual.
+The product bugs this fuzz run found (KNOWN; each fixed, and reproduced on its own by a
+regression test below) are classified by name, so that a regression says which one is back.
 """
 from __future__ import annotations
 
 import collections
 import json
-import math
 import os
-import struct
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from ctypes import byref, c_char, c_double, c_size_t, c_void_p
+from ctypes import byref, c_char, c_size_t, c_void_p
 from pathlib import Path
 
 import pytest
@@ -43,13 +40,14 @@ RESULT_PREFIX = "FUZZ-RESULT "
 
 
 class KnownProductBugs(Exception):
-    """The fuzz run found only the known product bugs (see KNOWN)."""
+    """The fuzz run found one of the product bugs it found before (see KNOWN): a regression."""
 
 
 KNOWN = {
-    "huge_step_hang": "fmi2DoStep(t, 1e6) from a slipping state runs ~36 s before the work cap "
-                      "(SolverOptions.max_steps = 1e6 internal steps) gives fmi2Error: a call "
-                      "> 10 s (test_known_huge_step_finishes_within_10s)",
+    "huge_step_hang": "fmi2DoStep(0, 1e6) at the default parameters runs ~36 s before a work "
+                      "cap (SolverOptions.max_events = 100000 stick/slip events in one advance, "
+                      "'Zeno-like chattering') gives fmi2Error: a call > 10 s "
+                      "(test_known_huge_step_finishes_within_10s)",
     "deep_json_fatal": "fmi2DeSerializeFMUstate of a valid shim header + magic + build + a "
                        "deeply nested JSON array returns fmi2Fatal: RecursionError escapes "
                        "decode_state (fmu_src/fmi/slave.py) and kills the instance "
@@ -192,8 +190,6 @@ def summarize(results: list[dict], wall: float) -> tuple[str, dict, list]:
     return "\n".join(lines), dict(known), unknown
 
 
-@pytest.mark.xfail(strict=True, raises=KnownProductBugs,
-                   reason="known product bugs: " + "; ".join(KNOWN.values()))
 def test_fmi_call_sequences_fuzz(unzipdir):
     t0 = time.perf_counter()
     seeds = [BASE_SEED + i for i in range(N_SEQUENCES)]
@@ -219,7 +215,7 @@ def test_fmi_call_sequences_fuzz(unzipdir):
         raise KnownProductBugs(text)
 
 
-# ---------------------------------------------------------------- the known bugs, one by one
+# ------------------------------------------ the bugs the fuzz run found, one by one (fixed)
 def _instance(unzipdir, name="k"):
     md = read_model_description(str(unzipdir))
     s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir), modelIdentifier="FrogSlider",
@@ -249,7 +245,6 @@ def _deserialize(d, c, data):
     return d.fmi2DeSerializeFMUstate(c, buf, len(data), byref(h)), h
 
 
-@pytest.mark.xfail(strict=True, reason=KNOWN["huge_step_hang"])
 def test_known_huge_step_finishes_within_10s(unzipdir):
     code = f"""
 import time
@@ -263,16 +258,15 @@ d, c = s.dll, s.component
 d.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0)
 d.fmi2EnterInitializationMode(c)
 d.fmi2ExitInitializationMode(c)
-assert d.fmi2DoStep(c, 0.0, 0.05, 1) == 0
 t = time.perf_counter()
-st = d.fmi2DoStep(c, 0.05, 1e6, 1)
+st = d.fmi2DoStep(c, 0.0, 1e6, 1)   # from rest: ~36 s
 print(st, time.perf_counter() - t)
 """
     try:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            timeout=10.0)
     except subprocess.TimeoutExpired:
-        pytest.fail("fmi2DoStep(0.05, 1e6) did not return within 10 s")
+        pytest.fail("fmi2DoStep(0.0, 1e6) did not return within 10 s")
     st, seconds = r.stdout.split()[-2:]
     assert int(st) in (0, 3) and float(seconds) <= 10.0
 
@@ -283,6 +277,7 @@ def _child_status(code: str) -> subprocess.CompletedProcess:
 
 
 _PRELUDE = """
+import struct
 import sys
 from ctypes import byref, c_char, c_double, c_size_t, c_void_p
 sys.path.insert(0, {tests!r})
@@ -293,7 +288,6 @@ blob = _serialize(d, c)
 """
 
 
-@pytest.mark.xfail(strict=True, reason=KNOWN["deep_json_fatal"])
 def test_known_deep_json_state_is_an_error_not_fatal(unzipdir):
     # header + 'FROGSLIDER-FMU-STATE\n<build>\n' kept, the JSON replaced by [[[[...]]]]
     code = _PRELUDE.format(tests=str(Path(__file__).parent), unzipdir=str(unzipdir)) + """
@@ -308,12 +302,10 @@ print(st, d.fmi2GetRealStatus(c, 2, byref(t)), d.fmi2DoStep(c, 0.05, 0.05, 1))
     assert (deser, lst, step) == (3, 0, 0), (deser, lst, step, r.stdout[-1500:])
 
 
-@pytest.mark.xfail(strict=True, reason=KNOWN["header_time_not_checked"])
 def test_known_header_time_mismatch_is_rejected(unzipdir):
     """The shim header says t = 7.05, the payload's core is at t = 0.05: either layer must
     refuse it, or the instance must stay steppable at fmi2LastSuccessfulTime."""
     code = _PRELUDE.format(tests=str(Path(__file__).parent), unzipdir=str(unzipdir)) + """
-import struct
 bad = blob[:16] + struct.pack("<d", 7.05) + blob[24:]
 st, h = _deserialize(d, c, bad)
 sst = d.fmi2SetFMUstate(c, h) if st == 0 else -1
@@ -328,7 +320,6 @@ print(st, sst, d.fmi2DoStep(c, t.value, 0.05, 1))
     assert deser == 3 or setst == 3 or step == 0, (deser, setst, step, r.stdout[-1500:])
 
 
-@pytest.mark.xfail(strict=True, reason=KNOWN["time_reference_drift"])
 def test_known_negative_time_offset_does_not_wedge_the_instance(unzipdir):
     """startTime = -2; doStep(-2, 0.5); doStep(-1.5 + 1.35e-9, 0.5): both accepted (the offset is
     within 1e-9 * 1.5). Then fmi2LastSuccessfulTime is -1 + 1.35e-9 but the slave is at -1.0:
