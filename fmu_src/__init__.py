@@ -3,8 +3,6 @@ plumbing (fmi/), the models (FrogSlider/, FrogSliderSI/) and frogslider_core's r
 module (fmi/entry.py) loads it under a name unique to the build."""
 from importlib import import_module
 
-from .fmi.slave import decode_state as _decode_state
-
 _INFO = {}
 
 
@@ -18,4 +16,7 @@ def slave_class(info: dict):
 
 
 def decode_state(data: bytes):
-    return _decode_state(data, _INFO.get("model", ""), _INFO.get("build", ""))
+    # imported here: build_fmu.py imports this package's fmi.entry from the source tree, where
+    # the core (a sibling only in the staged FMU package) is not beside it
+    from .fmi.slave import decode_state as decode
+    return decode(data, _INFO.get("model", ""), _INFO.get("build", ""))

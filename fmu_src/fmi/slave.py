@@ -27,6 +27,8 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
+from ..frogslider_core.solver import state as core_state
+from ..frogslider_core.solver.stepper import H_MAX
 
 # serialized: MAGIC, the build id and a newline, then the JSON payload (never starts with 0x00)
 STATE_MAGIC = b"FROGSLIDER-FMU-STATE\n"
@@ -81,7 +83,37 @@ def decode_state(data: bytes, model: str, build: str):
         return RejectedState(
             f"fmi2DeSerializeFMUstate: the state is of {payload.get('model')!r} build "
             f"{payload.get('build')!r}; this FMU is {model!r} build {build!r}")
+    error = check_payload(payload)
+    if error:
+        return RejectedState(f"fmi2DeSerializeFMUstate: damaged state ({error})")
     return FmuState(payload, data)
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_payload(p: dict) -> str | None:
+    """What a state's payload must be whatever the instance (fmi2SetFMUstate then checks it
+    against the instance): finite numbers, a tolerance in range, a core state that passes its
+    own schema (frogslider_core/solver/state.py). The reason, or None."""
+    values, t0, tol, core = (p.get(k) for k in ("values", "t0", "tolerance", "core"))
+    if set(p) != {"model", "build", "values", "t0", "tolerance", "core"}:
+        return f"fields {sorted(p)}"
+    if not isinstance(values, dict) or not all(_number(x) for x in values.values()):
+        return "values must be an object of finite numbers"
+    if not _number(t0):
+        return f"t0 = {t0!r}"
+    if tol is not None and not (_number(tol) and 1e-13 <= tol <= 1e-2):
+        return f"tolerance = {tol!r}"
+    if core is not None:
+        if not isinstance(core, dict):
+            return "core must be an object"
+        try:  # the core state against the parameters and law it names itself
+            core_state.from_json(core, core.get("params"), core.get("law"), H_MAX)
+        except ValueError as e:
+            return str(e)
+    return None
 
 
 class Slave(Fmi2Slave):

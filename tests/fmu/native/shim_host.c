@@ -8,6 +8,7 @@
  */
 #include "fmi2_types.h"
 #include <math.h>
+#include <stdint.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -67,6 +68,18 @@ static SetState_t SetState;
 static Size_t StateSize;
 static Serialize_t Serialize;
 static DeSerialize_t DeSerialize;
+
+/* the shim header's checksum (fmi2_status_shim.c, state_checksum): 32-bit FNV-1a over bytes
+ * 0..27 and 32..n-1, stored at 28 */
+static void sign(fmi2Byte* b, size_t n) {
+    uint32_t x = 2166136261u;
+    for (size_t i = 0; i < n; i++) {
+        if (i == 28) i = 32;
+        if (i >= n) break;
+        x = (x ^ (unsigned char)b[i]) * 16777619u;
+    }
+    memcpy(b + 28, &x, 4);
+}
 static GetStatus_t GetStatus;
 static GetRealStatus_t GetRealStatus;
 static GetIntegerStatus_t GetIntegerStatus;
@@ -311,10 +324,14 @@ int main(int argc, char** argv) {
     check("deserialize_size0", DeSerialize(a, bytes, 0, &s3), fmi2Error);
     check("deserialize_no_header", DeSerialize(a, "ST12345678", 10, &s3), fmi2Error);
     memcpy(bytes + 32, "BAD!", 4);
+    check("deserialize_damaged", DeSerialize(a, bytes, 36, &s3), fmi2Error);  /* unsigned */
+    check_msg("deserialize_damaged_msg", "fmi2DeSerializeFMUstate", "checksum mismatch", NULL);
+    sign(bytes, 36);  /* re-signed: it reaches the inner library, which rejects it */
     check("deserialize_rejected", DeSerialize(a, bytes, 36, &s3), fmi2Error);
     check_msg("deserialize_rejected_msg", "fmi2DeSerializeFMUstate", "rejected: bad bytes", NULL);
     check("deserialize_rejected_untouched", s3 == &foreign, 1);
     memcpy(bytes + 32, "ST", 2);
+    sign(bytes, 40);
     check("deserialize_short", DeSerialize(a, bytes, 40, &s3), fmi2Error);
     check_msg("deserialize_short_msg", "rejected", "not a stand-in state", NULL);
     check_time("live_inner_states_rejected_freed", get1(a, LIVE), 1);
