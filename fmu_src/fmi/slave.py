@@ -188,17 +188,23 @@ class Slave(Fmi2Slave):
         return [self.vars[v].name if v in self.vars else f"#{v}" for v in vrs]
 
     # ---------------------------------------------------------------- outputs
+    def _new_core(self):
+        """A core for the current values (None, with the error logged, if they are bad)."""
+        error = self.check_parameters(self.values)
+        if error:
+            return self.fail(error)
+        try:
+            return self.make_core(self.values)
+        except (ValueError, ArithmeticError, RuntimeError) as e:
+            return self.fail(str(e))
+
     def _current_outputs(self):
         """The outputs now (None, with an error logged, when they cannot be computed)."""
         core = self._core
         if core is None:  # before initialization: the initial state for the current values
-            error = self.check_parameters(self.values)
-            if error:
-                return self.fail(error)
-            try:
-                core = self.make_core(self.values)
-            except (ValueError, ArithmeticError, RuntimeError) as e:
-                return self.fail(str(e))
+            core = self._new_core()
+            if core is None:
+                return None
         # the cache is dropped by every doStep and setReal; before initialization the key
         # holds the temporary core, so it is never current
         key = (core,)
@@ -312,13 +318,9 @@ class Slave(Fmi2Slave):
         self._tolerance = None if tolerance is None else min(max(float(tolerance), 1e-13), 1e-2)
 
     def exit_initialization_mode(self):
-        error = self.check_parameters(self.values)
-        if error:
-            return self.fail(error)
-        try:
-            core = self.make_core(self.values)
-        except (ValueError, ArithmeticError, RuntimeError) as e:
-            return self.fail(str(e))
+        core = self._new_core()
+        if core is None:
+            return
         self._core, self._cache = core, None
         if self._current_outputs() is None:  # e.g. a Bi so small the modes overflow
             self._core = None

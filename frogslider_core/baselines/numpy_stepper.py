@@ -348,7 +348,7 @@ class NumpyFrogSlider(FrogSlider):
             return False
         k = int(broke[0])
         lo = 0.0 if k == 0 else float(grid[k - 1])
-        ds = self._locate_breakaway(a0, h_T, abs(m0_hF), lo, float(grid[k]), xtol)
+        ds = self._locate_crossing(a0, h_T, lo, float(grid[k]), xtol, drive=abs(m0_hF))
         s["a"] = self._stuck_modes(a0, np.array([ds]), h_T)[0]
         s["t"] += ds
         self._start_slip(s, h_F)
@@ -378,7 +378,7 @@ class NumpyFrogSlider(FrogSlider):
             if up.size:
                 k = int(up[0])
                 lo = 0.0 if k == 0 else float(grid[k - 1])
-                s_end, closed = self._locate_reclose(a0, h_T, lo, float(grid[k]), xtol), True
+                s_end, closed = self._locate_crossing(a0, h_T, lo, float(grid[k]), xtol), True
         s["a"] = self._stuck_modes(a0, np.array([s_end]), h_T)[0]
         s["z"] += d * (u0 * s_end + 0.5 * acc * s_end * s_end)
         s["t"] += s_end
@@ -393,47 +393,28 @@ class NumpyFrogSlider(FrogSlider):
             s["direction"] = slip_direction(P.m0 * h_F, -d)
         return True
 
-    def _locate_reclose(self, a0, h_T, lo, hi, xtol) -> float:
-        """First s in (lo, hi] with p_raw(s) > 0 on the closed form (_locate_breakaway's Newton
-        with p_raw' = w_p . (c g - lam a)); the bracket's right end: just past the reclosing."""
+    def _locate_crossing(self, a0, h_T, lo, hi, xtol, drive=None) -> float:
+        """First s in (lo, hi] where the closed form crosses: the break-away F_static p(s) <
+        |m0 h_F| = drive (p = max(0, p_raw)), or, with drive None, the reclosing p_raw(s) > 0.
+        Newton on p_raw(s) = target with p_raw' = w_p . (c Bi h_T - lam a), kept in the bracket;
+        the bracket's right end is returned: the next phase starts just past the crossing."""
         m, P = self.modes, self.params
+        reclose = drive is None
+        target = 0.0 if reclose else (drive / self.F_static if self.F_static > 0 else 0.0)
         guess = 0.5 * (lo + hi)
         for _ in range(100):
             a = self._stuck_modes(a0, np.array([guess]), h_T)[0]
             v = self._raw_pressure(a, h_T)
-            if v > 0.0:
+            if (v > 0.0) if reclose else (self.F_static * max(0.0, v) < drive):
                 hi = guess
             else:
                 lo = guess
             if hi - lo <= xtol:
                 break
+            val = v if reclose else max(0.0, v)
             dv = float(m.w_p @ (m.c * (P.Bi * h_T) - m.lam * a))
-            nxt = guess - v / dv if dv != 0.0 else 0.5 * (lo + hi)
+            nxt = guess - (val - target) / dv if dv != 0.0 else 0.5 * (lo + hi)
             if abs(nxt - guess) <= xtol:
-                nxt = guess + xtol if hi == guess or guess == lo else nxt
-            guess = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-        return hi
-
-    def _locate_breakaway(self, a0, h_T, drive, lo, hi, xtol) -> float:
-        """First ds in (lo, hi] with F_static p(ds) < |m0 h_F| (p from the closed form, falling
-        there): Newton on p(ds) = drive / F_static with p' = w_p . (c g - lam a), kept in the
-        bracket, and the bracket's right end returned: the slip starts just past the crossing."""
-        m, P = self.modes, self.params
-        target = drive / self.F_static if self.F_static > 0 else 0.0
-        tail = m.tail_p * P.Bi * h_T
-        guess = 0.5 * (lo + hi)
-        for _ in range(100):
-            a = self._stuck_modes(a0, np.array([guess]), h_T)[0]
-            p = max(0.0, float(m.w_p @ a) + tail)
-            if self.F_static * p < drive:
-                hi = guess
-            else:
-                lo = guess
-            if hi - lo <= xtol:
-                break
-            dp = float(m.w_p @ (m.c * (P.Bi * h_T) - m.lam * a))
-            nxt = guess - (p - target) / dp if dp != 0.0 else 0.5 * (lo + hi)
-            if abs(nxt - guess) <= xtol:  # converged from one side: close the bracket
                 nxt = guess + xtol if hi == guess or guess == lo else nxt
             guess = nxt if lo < nxt < hi else 0.5 * (lo + hi)
         return hi

@@ -1,5 +1,6 @@
-/* The stuck phase: closed-form thermal modes (Q = 0) and the break-away location
- * (slider._advance_stuck, _locate_breakaway; stepper_kernel._advance_stuck). */
+/* The closed-form phases: stuck (Q = 0, the break-away located on the closed form) and the open
+ * contact while slipping (p = 0, the reclosing located alike); the numpy reference is
+ * baselines/numpy_stepper.py (_advance_stuck, _advance_open, _locate_crossing). */
 #include "fs_internal.h"
 
 /* closed-form modal amplitudes after time s while stuck (slider._stuck_modes) */
@@ -12,117 +13,6 @@ static void stuck_a(const double *a0, double s, double hT, const fs_model *md, d
         double phi1 = z == 0.0 ? 1.0 : expm1(z) / z;
         out[m] = exp(z) * a0[m] + (s * phi1) * (gain * md->c[m]);
     }
-}
-
-static double stuck_p(const double *a0, double s, double hT, const fs_model *md)
-{
-    const int M = md->M;
-    double gain = md->Bi * hT;
-    double acc = 0.0;
-    for (int m = 0; m < M; m++) {
-        double z = -s * md->lam[m];
-        double phi1 = z == 0.0 ? 1.0 : expm1(z) / z;
-        acc += (exp(z) * a0[m] + (s * phi1) * (gain * md->c[m])) * md->w_p[m];
-    }
-    double v = acc + md->tail_p * md->Bi * hT;
-    return PYMAX(0.0, v);
-}
-
-/* First grid index i in 1..Kg with drive > Fs p(remaining i / Kg), or -1: the closed form on a
- * uniform grid by recurrences, e^{-lam s_i} = r^i and s_i phi_1(-lam s_i) = r S_{i-1} + S_1 (two
- * transcendentals per mode for the whole grid instead of two per mode and point; no
- * cancellation); a point whose margin is within 1e-10 of the threshold is decided by the
- * closed form itself (stuck_p), so the decisions are those of the plain scan. scan: 4 M doubles. */
-static int scan_breakaway(const double *a0, double remaining, int Kg, double hT, double drive,
-                          double Fs, const fs_model *md, double *scan)
-{
-    const int M = md->M;
-    const double ds = remaining / Kg, gain = md->Bi * hT, tail = md->tail_p * md->Bi * hT;
-    double *r = scan, *S1 = scan + M, *E = scan + 2 * M, *S = scan + 3 * M;
-    for (int m = 0; m < M; m++) {
-        double z = -ds * md->lam[m];
-        r[m] = exp(z);
-        S1[m] = ds * (z == 0.0 ? 1.0 : expm1(z) / z);
-        E[m] = 1.0;
-        S[m] = 0.0;
-    }
-    for (int i = 1; i <= Kg; i++) {
-        double acc = 0.0;
-        for (int m = 0; m < M; m++) {
-            E[m] *= r[m];
-            S[m] = r[m] * S[m] + S1[m];
-            acc += (E[m] * a0[m] + S[m] * (gain * md->c[m])) * md->w_p[m];
-        }
-        double p = PYMAX(0.0, acc + tail);
-        if (fabs(drive - Fs * p) <= 1e-10 * PYMAX(drive, Fs * p))
-            p = stuck_p(a0, remaining * i / Kg, hT, md);  /* too close to call: exactly */
-        if (drive > Fs * p)
-            return i;
-    }
-    return -1;
-}
-
-/* returns 1 if the plate broke away (an event), else 0 */
-int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
-                     double xtol, const fs_model *md, double *work, double *scan)
-{
-    const int M = md->M;
-    double m0_hF = md->m0 * h_F;
-    double Fs = md->F_static;
-    double p0 = fs_pressure(a, 0.0, hT, md);
-    if (!(fabs(m0_hF) <= Fs * p0)) {
-        fs_start_slip(st, m0_hF);
-        return 1;
-    }
-    double kg = ceil(remaining / 0.005);
-    kg = PYMAX(4.0, kg);
-    kg = PYMIN(512.0, kg);
-    int Kg = (int)kg;
-    int first = scan_breakaway(a, remaining, Kg, hT, fabs(m0_hF), Fs, md, scan);
-    int k = first < 0 ? -1 : first - 1;
-    if (k < 0) {
-        stuck_a(a, remaining * Kg / Kg, hT, md, work);  /* the grid's last point, as numpy */
-        for (int m = 0; m < M; m++)
-            a[m] = work[m];
-        st->t += remaining;
-        return 0;
-    }
-    double lo = k == 0 ? 0.0 : remaining * k / Kg;
-    double hi = remaining * (k + 1) / Kg;
-    /* _locate_breakaway */
-    double drive = fabs(m0_hF);
-    double target = Fs > 0 ? drive / Fs : 0.0;
-    double tail = md->tail_p * md->Bi * hT;
-    double guess = 0.5 * (lo + hi);
-    for (int it = 0; it < 100; it++) {
-        stuck_a(a, guess, hT, md, work);
-        double acc = 0.0;
-        for (int m = 0; m < M; m++)
-            acc += md->w_p[m] * work[m];
-        double v = acc + tail;
-        double p = PYMAX(0.0, v);
-        if (Fs * p < drive)
-            hi = guess;
-        else
-            lo = guess;
-        if (hi - lo <= xtol)
-            break;
-        double dp = 0.0;
-        for (int m = 0; m < M; m++)
-            dp += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
-        double nxt = dp != 0.0 ? guess - (p - target) / dp : 0.5 * (lo + hi);
-        if (fabs(nxt - guess) <= xtol) {
-            if (hi == guess || guess == lo)
-                nxt = guess + xtol;
-        }
-        guess = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
-    }
-    stuck_a(a, hi, hT, md, work);
-    for (int m = 0; m < M; m++)
-        a[m] = work[m];
-    st->t += hi;
-    fs_start_slip(st, m0_hF);
-    return 1;
 }
 
 /* p_raw = w_p . a + tail_p Bi h_T: the mean temperature before the walls' unilateral cut */
@@ -139,13 +29,30 @@ int fs_contact_open(const double *a, double hT, const fs_model *md)
     return raw_pressure(a, hT, md) <= 0.0;
 }
 
-/* First grid index i in 1..Kg with p_raw(S i / Kg) > 0 (the contact recloses), or -1; the
- * recurrences of scan_breakaway, a point too close to 0 decided by the closed form. */
-static int scan_reclose(const double *a0, double S, int Kg, double hT, const fs_model *md,
-                        double *scan, double *work)
+/* What a closed-form phase watches for: the break-away (reclose = 0: drive = |m0 h_F| exceeds
+ * F_static p, p = max(0, p_raw)) or the reclosing of an open contact (reclose = 1: p_raw > 0).
+ * Both are crossings of p_raw, which the closed form gives at any s. */
+typedef struct {
+    int reclose;
+    double drive, Fs;
+} crossing;
+
+static int crossed(const crossing *x, double v)
+{
+    return x->reclose ? v > 0.0 : x->drive > x->Fs * PYMAX(0.0, v);
+}
+
+/* First grid index i in 1..Kg at which the crossing holds at s = S i / Kg, or -1: the closed
+ * form on a uniform grid by recurrences, e^{-lam s_i} = r^i and s_i phi_1(-lam s_i) =
+ * r S_{i-1} + S_1 (two transcendentals per mode for the whole grid instead of two per mode and
+ * point; no cancellation); a point within 1e-10 (of the terms' size) of the threshold is decided
+ * by the closed form itself, so the decisions are those of the plain scan. scan: 4 M doubles. */
+static int scan_first(const crossing *x, const double *a0, double S, int Kg, double hT,
+                      const fs_model *md, double *scan, double *work)
 {
     const int M = md->M;
     const double ds = S / Kg, gain = md->Bi * hT, tail = md->tail_p * md->Bi * hT;
+    const double target = x->reclose ? 0.0 : (x->Fs > 0.0 ? x->drive / x->Fs : INFINITY);
     double *r = scan, *S1 = scan + M, *E = scan + 2 * M, *Sm = scan + 3 * M;
     for (int m = 0; m < M; m++) {
         double z = -ds * md->lam[m];
@@ -164,14 +71,86 @@ static int scan_reclose(const double *a0, double S, int Kg, double hT, const fs_
             size += fabs(term);
         }
         double v = acc + tail;
-        if (fabs(v) <= 1e-10 * size) {  /* too close to call: the closed form itself */
-            stuck_a(a0, S * i / Kg, hT, md, work);
+        if (fabs(v - target) <= 1e-10 * size || (!x->reclose && fabs(v) <= 1e-10 * size)) {
+            stuck_a(a0, S * i / Kg, hT, md, work);  /* too close to call: the closed form */
             v = raw_pressure(work, hT, md);
         }
-        if (v > 0.0)
+        if (crossed(x, v))
             return i;
     }
     return -1;
+}
+
+/* The first s in (lo, hi] where the crossing holds (it does at hi, not at lo): Newton on the
+ * closed form's p_raw(s) = target with p_raw' = w_p . (c Bi h_T - lam a), kept in the bracket;
+ * the bracket's right end is returned: the next phase starts just past the crossing. */
+static double locate_first(const crossing *x, const double *a, double lo, double hi, double hT,
+                           double xtol, const fs_model *md, double *work)
+{
+    const int M = md->M;
+    const double target = x->reclose ? 0.0 : (x->Fs > 0 ? x->drive / x->Fs : 0.0);
+    double guess = 0.5 * (lo + hi);
+    for (int it = 0; it < 100; it++) {
+        stuck_a(a, guess, hT, md, work);
+        double v = raw_pressure(work, hT, md);
+        if (crossed(x, v))
+            hi = guess;
+        else
+            lo = guess;
+        if (hi - lo <= xtol)
+            break;
+        double val = x->reclose ? v : PYMAX(0.0, v);
+        double dv = 0.0;
+        for (int m = 0; m < M; m++)
+            dv += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
+        double nxt = dv != 0.0 ? guess - (val - target) / dv : 0.5 * (lo + hi);
+        if (fabs(nxt - guess) <= xtol) {
+            if (hi == guess || guess == lo)
+                nxt = guess + xtol;
+        }
+        guess = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
+    }
+    return hi;
+}
+
+/* the grid of a closed-form scan over S: one point per 0.005, 4 to 512 */
+static int grid_points(double S)
+{
+    double kg = ceil(S / 0.005);
+    return (int)PYMIN(512.0, PYMAX(4.0, kg));
+}
+
+/* The stuck phase (Q = 0): the closed form until the break-away, located on it. Returns 1 if
+ * the plate broke away (an event), else 0. */
+int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
+                     double xtol, const fs_model *md, double *work, double *scan)
+{
+    const int M = md->M;
+    double m0_hF = md->m0 * h_F;
+    double Fs = md->F_static;
+    double p0 = fs_pressure(a, 0.0, hT, md);
+    if (!(fabs(m0_hF) <= Fs * p0)) {
+        fs_start_slip(st, m0_hF);
+        return 1;
+    }
+    const crossing x = {0, fabs(m0_hF), Fs};
+    int Kg = grid_points(remaining);
+    int first = scan_first(&x, a, remaining, Kg, hT, md, scan, work);
+    if (first < 0) {
+        stuck_a(a, remaining * Kg / Kg, hT, md, work);  /* the grid's last point, as numpy */
+        for (int m = 0; m < M; m++)
+            a[m] = work[m];
+        st->t += remaining;
+        return 0;
+    }
+    double lo = first == 1 ? 0.0 : remaining * (first - 1) / Kg;
+    double hi = locate_first(&x, a, lo, remaining * first / Kg, hT, xtol, md, work);
+    stuck_a(a, hi, hT, md, work);
+    for (int m = 0; m < M; m++)
+        a[m] = work[m];
+    st->t += hi;
+    fs_start_slip(st, m0_hF);
+    return 1;
 }
 
 /* The open contact while slipping (p_raw <= 0: no pressure, no friction, no heat). The modes
@@ -193,35 +172,13 @@ int fs_advance_open(fs_state *st, double *a, double remaining, double h_F, doubl
     double s_end = S;
     int closed = 0;
     if (S > 0.0) {
-        double kg = ceil(S / 0.005);
-        kg = PYMIN(512.0, PYMAX(4.0, kg));
-        int Kg = (int)kg;
-        int first = scan_reclose(a, S, Kg, hT, md, scan, work);
+        const crossing x = {1, 0.0, 0.0};
+        int Kg = grid_points(S);
+        int first = scan_first(&x, a, S, Kg, hT, md, scan, work);
         if (first > 0) {
             double lo = first == 1 ? 0.0 : S * (first - 1) / Kg;
-            double hi = S * first / Kg;
-            double guess = 0.5 * (lo + hi);
-            for (int it = 0; it < 100; it++) {
-                stuck_a(a, guess, hT, md, work);
-                double v = raw_pressure(work, hT, md);
-                if (v > 0.0)
-                    hi = guess;
-                else
-                    lo = guess;
-                if (hi - lo <= xtol)
-                    break;
-                double dv = 0.0;
-                for (int m = 0; m < M; m++)
-                    dv += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
-                double nxt = dv != 0.0 ? guess - v / dv : 0.5 * (lo + hi);
-                if (fabs(nxt - guess) <= xtol) {
-                    if (hi == guess || guess == lo)
-                        nxt = guess + xtol;
-                }
-                guess = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
-            }
-            s_end = hi;  /* just past the reclosing */
-            closed = 1;
+            s_end = locate_first(&x, a, lo, S * first / Kg, hT, xtol, md, work);
+            closed = 1;  /* just past the reclosing */
         }
     }
     stuck_a(a, s_end, hT, md, work);
