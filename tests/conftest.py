@@ -4,8 +4,8 @@ Tiers (markers, set here from where a test lives; `pytest -m "not slow"` etc.):
 - fmu: drives a built FMU (fmpy in process, or a host process);
 - masters: co-simulation masters (libcosim, Ecos, containers, cofmupy);
 - c_host: a C host process loading the FMU's binary;
-- slow: long runs (the 100 C-host runs, the fuzz sequences, the method-of-lines references when
-  they are not cached yet, the benchmark smoke run).
+- slow: long runs (the 100 C-host runs, the fuzz sequences, the benchmark smoke run, the tests
+  under wine).
 The fast tier for work in progress: `pytest -m "not slow and not masters and not c_host"`.
 The README's test command (and .ci/run) runs every tier.
 """
@@ -28,7 +28,8 @@ TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c
          ("tools/test_extremes.py::test_case_through_the_fmu", ("fmu",)),
          ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
 SLOW = ("test_c_host_equals_fmpy_100_runs", "test_bench_smoke_writes_the_report",
-        "test_fmi_call_sequences_fuzz")
+        "test_fmi_call_sequences_fuzz", "test_shim_contract_win64_under_wine")
+SLOW_CASES = ("test_every_platform_steps_like_the_solver[win64]",)  # wine starts slowly
 
 
 def pytest_configure(config):
@@ -46,7 +47,7 @@ def pytest_collection_modifyitems(items):
                 for m in marks:
                     item.add_marker(m)
                 break
-        if item.name.split("[")[0] in SLOW:
+        if item.name.split("[")[0] in SLOW or item.name in SLOW_CASES:
             item.add_marker("slow")
 
 

@@ -1,4 +1,4 @@
-"""ctypes binding of the C stepper (csrc/fs_stepper.h): the port of stepper_kernel.py (numba).
+"""ctypes binding of the C stepper (csrc/fs_stepper.h).
 
 Nothing is compiled at run time: ``load()`` opens a prebuilt shared library next to this file
 (``_fsstep<EXTENSION_SUFFIX>`` as a setuptools Extension builds it, else ``fsstep-linux64.so`` /
@@ -7,7 +7,7 @@ mirror the C ones field for field (same order, natural alignment). Python owns e
 ``FsModel`` points to (C-contiguous float64): keep them alive while the model is used (``Model``
 does that).
 
-No numpy import here (arrays are passed by their ``.ctypes`` pointers), no numba.
+No numpy import here (arrays are passed by their ``.ctypes`` pointers).
 """
 from __future__ import annotations
 
@@ -233,7 +233,8 @@ def _prototypes(lib) -> None:
 # ------------------------------------------------------------------ building
 COMPILERS = {"linux64": "gcc", "win64": "x86_64-w64-mingw32-gcc"}
 FLAGS = {
-    # C99 + libm; -ffp-contract=off: no fused multiply-add (the numba arithmetic, bit for bit)
+    # C99 + libm; -ffp-contract=off: no fused multiply-add (the same products on every platform
+    # and as the numpy reference)
     "linux64": ["-std=c99", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", "-fvisibility=hidden",
                 "-ffp-contract=off"],
     "win64": ["-std=c99", "-O2", "-Wall", "-Wextra", "-shared", "-ffp-contract=off",

@@ -10,7 +10,7 @@ Checks, each [ok], [warn] or [FAIL]; exit status 0 when nothing failed, else 1:
   FMU                the file, FMI 2.0 co-simulation, pythonfmu resources
   native library     binaries/linux64/<id>.so (status shim) and pythonfmu's library: NEEDED
                      libraries (none is a libpython) and the Python C-API symbols expected from
-                     the process; whether the shim has the exit fix (issue 6)
+                     the process; whether the shim has the exit fix
   Python             the interpreter whose environment the FMU will use (--python, default
                      $FROGSLIDER_DOCTOR_PYTHON or this one), its shared libpython
   non-Python host    the LD_PRELOAD / PYTHONHOME / PYTHONPATH line such a host needs
@@ -301,7 +301,7 @@ def _check_native(info) -> list[Check]:
                 "pythonfmu 0.7 writes to a destroyed static shared_ptr from its library "
                 "destructor (use-after-free in finalizePythonInterpreter at process exit);",
                 "depending on the heap this ends a correct run with 'free(): corrupted unsorted "
-                "chunks' (SIGABRT): a status shim with the exit fix avoids it (issue 6)"]))
+                "chunks' (SIGABRT): a status shim with the exit fix avoids it"]))
     return checks
 
 

@@ -1,4 +1,4 @@
-"""Extreme cases of the core (GitHub issue 5): where does the solver bend or break?
+"""Extreme cases of the core: where does the solver bend or break?
 
 Each ``Case`` is a run of the core: parameters, input histories (constants, piecewise-constant
 tables [[tau_i, v_i], ...] or callables of (step index k, step start tau)), held over each
@@ -229,8 +229,8 @@ CASES: list[Case] = [
     Case("open_contact_viscous", "h_T = -1 held from the start: the contact must stay open (p = 0, "
          "theta <= 0, maximum principle) while the plate flies free; eps1 = 1e6, f_v = 1",
          params={"eps1": 1e6, "f_v": 1.0}, h_T=-1.0, dt=0.05, t_end=0.5, fmu=True, probes=0,
-         note="before bb39160 the quasi-static tail closure p = num/(1 - tail_p gamma F(u) u) "
-         "changed sign once tail_p gamma F(u) u > 1: p = 0.28, theta = 1e5 at tau = 0.1"),
+         note="a regression case: the quasi-static tail closure p = num/(1 - tail_p gamma F(u) u) "
+         "once changed sign when tail_p gamma F(u) u > 1 (p = 0.28, theta = 1e5 at tau = 0.1)"),
     Case("coulomb_m0_10", "Coulomb law (f_s = 0), m0 = 10, gamma = 0.02, comm step 2",
          params={"f_s": 0.0, "m0": 10.0, "gamma": 0.02}, dt=2.0, t_end=10.0, fmu=True),
     # --- event storms

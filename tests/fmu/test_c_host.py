@@ -4,7 +4,7 @@ pythonfmu's library links no libpython (its Py_* symbols are undefined): a C hos
 LD_PRELOAD the libpython of the interpreter whose numpy/scipy the FMU should use, and point the
 embedded interpreter at them (PYTHONPATH; PYTHONHOME for the standard library).
 
-The exit crash (issue 6): pythonfmu 0.7's library, NODELETE through its STB_GNU_UNIQUE symbols,
+The exit crash: pythonfmu 0.7's library, NODELETE through its STB_GNU_UNIQUE symbols,
 keeps its interpreter guard in a static std::shared_ptr that the exit handlers destroy, then its
 __attribute__((destructor)) assigns to that destroyed shared_ptr from _dl_fini: a read-modify-write
 of freed heap memory in every process that loaded the FMU, Python hosts included (valgrind:

@@ -1,4 +1,4 @@
-"""The Volterra baseline and the benchmark (issue 4): fast smoke checks."""
+"""The Volterra baseline and the benchmark: fast smoke checks."""
 import numpy as np
 import pytest
 

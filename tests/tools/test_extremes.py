@@ -1,4 +1,4 @@
-"""Extreme cases of issue 5 (frogslider_core.tools.extremes) through the core and through the FMU.
+"""The extreme cases (frogslider_core.tools.extremes) through the core and through the FMU.
 
 Every case runs under a wall-clock guard (SIGALRM) and the core's own work caps, so a hang is a
 failure, not a stuck CI job. Cases that fail today are marked xfail(strict=True) with the minimal
@@ -26,7 +26,7 @@ from frogslider_core.tools import extremes as X
 from frogslider_core.analysis.stationary import stationary_roots
 
 # ------------------------------------------------------------------ known failures
-# Found by this suite and fixed in the core by bb39160 (kept as regression cases): gamma_1e6,
+# Found by this suite and fixed in the core (kept as regression cases): gamma_1e6,
 # coulomb_m0_10, flash_reclose (CollocationFailure escaping advance(); an fmi2Fatal in the FMU,
 # after which the host aborts), open_contact_viscous (p > 0 and heat from nothing with h_T = -1: the
 # quasi-static tail closure p = num/(1 - tail_p gamma F(u) u) changed sign).

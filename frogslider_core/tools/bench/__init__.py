@@ -1,4 +1,4 @@
-"""``frogslider bench``: work-precision benchmark of the core against the baselines (issue 4).
+"""``frogslider bench``: work-precision benchmark of the core against the baselines.
 
 One run measures, side by side on the paper's eps1 = 800 scene (Fig. 3, stick-slip):
 
@@ -11,7 +11,7 @@ One run measures, side by side on the paper's eps1 = 800 scene (Fig. 3, stick-sl
 - the reference: the core at tol 1e-11 (many modes), cross-checked against ``reference_mol``;
 - observed orders, cost against tau_end and against the number of modes, the per-doStep overhead of
   the FMU next to a trivial pythonfmu FMU (one input copied to one output), a cProfile of the core;
-- the targets of issue 4 as PASS/FAIL lines.
+- the targets (speed against the baselines, cold start, light plates) as PASS/FAIL lines.
 
 Writes DIR/bench.md, DIR/work_precision.png, DIR/scaling.png, DIR/profile.txt, DIR/bench.json.
 """
@@ -219,6 +219,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         if "per_step" in fr:
             R["per_step"] = fr["per_step"]
             R["cold_start"] = fr.get("cold_start")
+            R["si_experiment"] = fr.get("si_experiment")
         if "cold" in fr:
             R["fmu_cold"] = fr["cold"]
         if "phases" in fr:

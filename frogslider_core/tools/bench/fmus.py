@@ -170,6 +170,22 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
     return med
 
 
+def si_experiment(tau_fmu: Path, si_fmu: Path, repeats: int) -> dict:
+    """CPU s of fmpy's simulate_fmu on each FMU's DefaultExperiment: the SI FMU's default plate
+    (tau 0..20 in seconds, 400 steps) against the tau FMU's paper scene (eps1 = 800), medians."""
+    from fmpy import simulate_fmu
+    res = {}
+    for key, f in (("tau", tau_fmu), ("si", si_fmu)):
+        ts = []
+        for _ in range(max(3, repeats)):
+            c0 = time.process_time()
+            simulate_fmu(str(f))
+            ts.append(time.process_time() - c0)
+        res[key] = statistics.median(ts)
+    res["ratio"] = res["si"] / res["tau"]
+    return res
+
+
 def fmu_phases(fmu: Path, scene: Scene, repeats: int) -> dict:
     """Where a whole FMU run's CPU time goes: the phases of ``fmu_run.simulate_fmu_scene``
     (read the model description, extract, load + instantiate, initialise, the doStep loop with
@@ -260,6 +276,10 @@ def fmu_child(spec_path: str, out_path: str) -> None:
             out["phases"] = fmu_phases(fmu, scene, cfg.repeats)
             log(f"per-doStep costs at dt = {cfg.step_dt:g}")
             out["per_step"] = per_step_costs(fmu, trivial, scene, cfg, log)
+            si_fmu = fmu.with_name("FrogSliderSI.fmu")
+            if si_fmu.is_file():
+                log("the SI FMU's default experiment beside the paper scene, through fmpy")
+                out["si_experiment"] = si_experiment(fmu, si_fmu, cfg.repeats)
             log("cold start: fresh processes, empty home, instantiate -> free")
             from .coldstart import cold_start
             out["cold_start"] = cold_start(fmu, trivial, cfg.cold_repeats, log=log)

@@ -122,11 +122,17 @@ def analyse(R: dict, cfg: Config) -> None:
     else:
         T.append(dict(name="per-doStep overhead <= 1.1x the trivial FMU's", ok=None,
                       detail="FMU not run"))
+    se = R.get("si_experiment")
+    if se:
+        T.append(dict(name="the SI FMU's default experiment <= 3x the paper's eps1 = 800 scene "
+                           "(both FMUs under fmpy)", ok=se["ratio"] <= 3.0, ratio=se["ratio"],
+                      detail=f"FrogSliderSI {se['si']:.3g} s vs FrogSlider {se['tau']:.3g} s "
+                             f"(simulate_fmu, DefaultExperiment, CPU medians)"))
     lp = R.get("light_plates")
     if lp:
         si = lp[-1]
         T.append(dict(name="the SI default plate (tau 0..20) <= 3x the paper's eps1 = 800 scene "
-                           "(core)", ok=si["ratio"] <= 3.0, ratio=si["ratio"],
+                           "(core alone)", ok=si["ratio"] <= 3.0, ratio=si["ratio"],
                       detail=f"{si['cpu']:.3g} s, {si['steps']} steps, {si['events']} events vs "
                              f"{lp[0]['cpu']:.3g} s, {lp[0]['steps']} steps"))
     cs = R.get("cold_start")

@@ -374,7 +374,7 @@ def test_ecos_proxyfmu_out_of_process(fmu_path, gen_fmu, jacobi_ref, tmp_path, m
     """FrogSlider in Ecos' proxyfmu: a separate C++ process, i.e. a non-Python host.
 
     Without LD_PRELOAD the proxy cannot load FrogSlider_pythonfmu.so (undefined _Py_NoneStruct),
-    and Ecos does not notice: init() is True and zdot reads 0.0 (see the report of issue 6)."""
+    and Ecos does not notice: init() is True and zdot reads 0.0."""
     ecospy = _import_ecospy()
     with zipfile.ZipFile(fmu_path) as z:
         shim = z.read("binaries/linux64/FrogSlider.so")
