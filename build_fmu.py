@@ -111,8 +111,27 @@ def finish_fmu(fmu: Path, model: str, platforms: list[str]) -> None:
             elif item.filename == "modelDescription.xml":
                 for name, blob in documentation(data, model).items():
                     dst.writestr(name, blob)
+            elif item.filename.startswith("resources/") and item.filename.endswith(".py"):
+                path, pyc = bytecode(item.filename, data)
+                dst.writestr(path, pyc)
             dst.writestr(item.filename, data)
     tmp.replace(fmu)
+
+
+def bytecode(name: str, source: bytes) -> tuple[str, bytes]:
+    """The module's bytecode for this Python, as a checked-hash .pyc (PEP 552) beside it in
+    __pycache__: every fmpy run unzips the FMU anew, and compiling its Python each time cost
+    ~20 ms of a fresh process's start. A hash pyc stays valid whatever the extracted file's time
+    (Python checks the source's hash, and recompiles if it differs or the version does not
+    match); tracebacks name the extracted source (the importer fixes co_filename)."""
+    import importlib.util
+    from importlib._bootstrap_external import _code_to_hash_pyc
+
+    code = compile(source, name, "exec", dont_inherit=True)
+    folder, _, stem = name.rpartition("/")
+    tag = sys.implementation.cache_tag
+    pyc = _code_to_hash_pyc(code, importlib.util.source_hash(source), checked=True)
+    return f"{folder}/__pycache__/{stem[:-3]}.{tag}.pyc", bytes(pyc)
 
 
 def documentation(md_xml: bytes, model: str) -> dict[str, bytes]:
