@@ -111,7 +111,9 @@ def finish_fmu(fmu: Path, model: str, platforms: list[str]) -> None:
             elif item.filename == "modelDescription.xml":
                 for name, blob in documentation(data, model).items():
                     dst.writestr(name, blob)
-            elif item.filename.startswith("resources/") and item.filename.endswith(".py"):
+            elif item.filename.endswith(".py") and (
+                    item.filename.startswith("resources/frogslider_fmu/")
+                    or item.filename == f"resources/{model}.py"):  # the code the FMU runs
                 path, pyc = bytecode(item.filename, data)
                 dst.writestr(path, pyc)
             dst.writestr(item.filename, data)
