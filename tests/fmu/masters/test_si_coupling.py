@@ -8,7 +8,9 @@ F = k (v_d t - x) + c (v_d - v), computed at the end of each step from the input
 (a) libcosim fixed step against the same system stepped in one Python loop with fmpy FMU2Slave
     (same communication points, Jacobi exchange), to <= 1e-9 relative on v, x, P;
 (b) the same system as an OSP system structure (OspSystemStructure.xml, which libcosim reads via
-    CosimExecution.from_osp_config_file), same comparison.
+    CosimExecution.from_osp_config_file), same comparison;
+(c) the same system as an SSP (SSP 1.0 SystemStructure.ssd with the FMUs under resources/, as a
+    folder and as an .ssp archive; CosimExecution.from_ssp_file), same comparison.
 
 The SI FMU comes from ``python build_fmu.py --units si --out DIR`` (DIR/FrogSliderSI.fmu); where that
 does not produce it the tests skip. FROGSLIDER_SI_FMU=/path/FrogSliderSI.fmu uses a given FMU instead.
@@ -302,3 +304,86 @@ def test_libcosim_osp_system_structure(si_fmu, spring_fmu, reference, tmp_path):
     si = ex.slave_index_from_instance_name("spring")
     got = _run_execution(ex, pi, si)
     assert_agrees(got, reference, "libcosim OspSystemStructure.xml")
+
+
+SSD_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    name="stick-slip rig" version="1.0">
+  <ssd:System name="rig">
+    <ssd:Elements>
+      <ssd:Component name="spring" source="resources/SpringDamper.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="x" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="v" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="F" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="spring"><ssv:Parameters>
+{spring}
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="plate" source="resources/FrogSliderSI.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="F" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="v" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="plate"><ssv:Parameters>
+{plate}
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="spring" startConnector="F" endElement="plate" endConnector="F"/>
+      <ssd:Connection startElement="plate" startConnector="x" endElement="spring" endConnector="x"/>
+      <ssd:Connection startElement="plate" startConnector="v" endElement="spring" endConnector="v"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def ssp_system(si_fmu, spring_fmu, d: Path) -> Path:
+    """The rig as an SSP (SSP 1.0 SystemStructure.ssd, the FMUs under resources/)."""
+    import shutil
+    (d / "resources").mkdir(parents=True, exist_ok=True)
+    shutil.copy(si_fmu, d / "resources" / "FrogSliderSI.fmu")
+    shutil.copy(spring_fmu, d / "resources" / "SpringDamper.fmu")
+
+    def values(start):
+        return "\n".join(f'            <ssv:Parameter name="{k}"><ssv:Real value="{v!r}"/>'
+                         f'</ssv:Parameter>' for k, v in start.items())
+    path = d / "SystemStructure.ssd"
+    path.write_text(SSD_XML.format(spring=values(SPRING_START), plate=values(PLATE_START)))
+    return d
+
+
+@pytest.mark.parametrize("packed", [False, True], ids=["ssd_folder", "ssp_archive"])
+def test_libcosim_ssp_system_structure(si_fmu, spring_fmu, reference, tmp_path, packed):
+    """The same rig loaded by libcosim from an SSP: the folder with SystemStructure.ssd, and the
+    .ssp archive (a zip of it)."""
+    _ensure_libcosim()
+    import zipfile
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.WARNING)
+    folder = ssp_system(si_fmu, spring_fmu, tmp_path / "ssp")
+    source = folder
+    if packed:
+        source = tmp_path / "rig.ssp"
+        with zipfile.ZipFile(source, "w") as z:
+            for f in folder.rglob("*"):
+                if f.is_file():
+                    z.write(f, f.relative_to(folder).as_posix())
+    ex = CosimExecution.from_ssp_file(str(source), step_size=int(round(H * 1e9)))
+    pi = ex.slave_index_from_instance_name("plate")
+    si = ex.slave_index_from_instance_name("spring")
+    got = _run_execution(ex, pi, si)
+    assert_agrees(got, reference, "libcosim SystemStructure.ssd")
