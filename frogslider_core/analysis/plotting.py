@@ -22,7 +22,12 @@ def plot_run(time, values: dict, path, title: str = "", names=("zdot", "p", "the
         ax.plot(time, values[n], lw=1.2)
         ax.set_ylabel(LABELS.get(n, n))
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel(r"$\tau$")
+    return _save(fig, axes, r"$\tau$", title, path)
+
+
+def _save(fig, axes, xlabel: str, title: str, path) -> Path:
+    """Label the shared x axis, title the first panel, write the PNG."""
+    axes[-1].set_xlabel(xlabel)
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
@@ -51,13 +56,6 @@ def plot_si_coupling(result: dict, path, title: str = "") -> Path:
         if stuck.any():
             ax.fill_between(t, 0, 1, where=stuck, transform=ax.get_xaxis_transform(),
                             color="0.85", step="post", label="stuck")
-    axes[0].legend(loc="upper right") if stuck.any() else None
-    axes[-1].set_xlabel("t [s]")
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    if stuck.any():
+        axes[0].legend(loc="upper right")
+    return _save(fig, axes, "t [s]", title, path)

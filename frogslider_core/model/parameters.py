@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from .friction import FrictionLaw, Stribeck
-from .validation import check_finite, check_nonnegative, check_positive
+from .validation import check_finite, check_known, check_nonnegative, check_positive
 
 
 @dataclass(frozen=True)
@@ -36,10 +36,7 @@ class Parameters:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Parameters":
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: {sorted(names)}")
+        check_known("parameter", d, {f.name for f in fields(cls)})
         return cls(**d)
 
     def to_dict(self) -> dict:

@@ -46,6 +46,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from .parameters import Parameters
+from .validation import check_known
 
 # SPEC §7, the friction law calibrated to the paper
 F_C_DEFAULT = 0.045384
@@ -143,10 +144,7 @@ class PlateSI:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PlateSI":
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown SI parameter(s) {sorted(unknown)}; known: {sorted(names)}")
+        check_known("SI parameter", d, {f.name for f in fields(cls)})
         return cls(**d)
 
     def to_dict(self) -> dict:

@@ -4,6 +4,13 @@ from __future__ import annotations
 import math
 
 
+def check_known(what: str, given, known) -> None:
+    """Every key of ``given`` is one of ``known``: else a ValueError listing both."""
+    unknown = set(given) - set(known)
+    if unknown:
+        raise ValueError(f"unknown {what}(s) {sorted(unknown)}; known: {sorted(known)}")
+
+
 def check_finite(name: str, value) -> float:
     try:
         x = float(value)
