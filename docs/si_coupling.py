@@ -1,5 +1,5 @@
 """The spring-damper stick-slip rig of docs/si_coupling.md, stepped in Python on the core through
-the SI map (the same Jacobi exchange as tests/test_si_coupling.py's masters, no FMU needed).
+the SI map (the same Jacobi exchange as tests/fmu/masters/test_si_coupling.py's masters, no FMU needed).
 
     PYTHONPATH=. python docs/si_coupling.py [OUT.png]     (default docs/figures/si_coupling.png)
 """

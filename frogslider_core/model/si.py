@@ -36,7 +36,7 @@ T0. The temperature scale T0 of SPEC §2 is only a scale: theta, p, h_T and m0*h
 eps1 as T0, so the SI results do not depend on it; ``PlateSI(T0=...)`` (keyword, default 5 K, the
 paper's) picks it. Numerically the core's error norm (1 + |x| on tau quantities) is not
 scale-invariant, so two T0 choices agree to the solver tolerance, not to round-off, unless both
-runs use a tight tolerance (tests/test_si_map.py measures it).
+runs use a tight tolerance (tests/model/test_si_map.py measures it).
 
 Everything here is plain floats (no numpy): an FMU adapter can call it per step.
 """
