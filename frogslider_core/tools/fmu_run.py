@@ -9,14 +9,60 @@ import numpy as np
 from ..scene import Input, Result, Scene, held_intervals, output_grid
 
 
+class FmuSlave:
+    """One FMU instance under fmpy, set up at t = 0 and initialized: the one way the tools and
+    the tests open an FMU slave. ``start``: values set in initialization mode (parameters,
+    inputs); ``tolerance``: fmi2SetupExperiment's. ``s`` is the fmpy FMU2Slave, ``vr`` the value
+    references by name, ``t`` the time of the next doStep."""
+
+    def __init__(self, fmu, name: str, unzipdir: str | None = None, start: dict | None = None,
+                 tolerance: float | None = None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        self.md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir or extract(str(fmu)),
+                           modelIdentifier=self.md.coSimulation.modelIdentifier,
+                           instanceName=name)
+        self.s.instantiate()
+        self.s.setupExperiment(tolerance=tolerance, startTime=0.0)
+        self.s.enterInitializationMode()
+        if start:
+            self.set(**start)
+        self.s.exitInitializationMode()
+        self.t = 0.0
+
+    def set(self, **values) -> None:
+        self.s.setReal([self.vr[k] for k in values], list(values.values()))
+
+    def get(self, name: str) -> float:
+        return self.s.getReal([self.vr[name]])[0]
+
+    def reals(self, *names) -> dict:
+        return dict(zip(names, self.s.getReal([self.vr[n] for n in names])))
+
+    def get_bool(self, name: str) -> bool:
+        return bool(self.s.getBoolean([self.vr[name]])[0])
+
+    def step(self, h: float, t: float | None = None) -> None:
+        """doStep from ``t`` (default: where the last one ended) by ``h``."""
+        t = self.t if t is None else t
+        self.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        self.t = t + h
+
+    def free(self) -> None:
+        self.s.terminate()
+        self.s.freeInstance()
+
+
 def default_fmu_path() -> Path:
-    return Path(__file__).resolve().parent.parent / "dist" / "FrogSlider.fmu"
+    """dist/FrogSlider.fmu of the source tree (build_fmu.py's default output)."""
+    return Path(__file__).resolve().parents[2] / "dist" / "FrogSlider.fmu"
 
 
 def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
     """The scene's run through the FMU: inputs set before each doStep (zero-order hold)."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from fmpy import read_model_description
 
     fmu = Path(fmu or default_fmu_path())
     if not fmu.is_file():
@@ -30,23 +76,15 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
     missing = [n for n in scene.outputs if n not in vr]
     if missing:
         raise ValueError(f"the FMU does not expose {missing}")
-    unzipdir = extract(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="frogslider")
     hF, hT = Input("h_F", scene.h_F), Input("h_T", scene.h_T)
     grid = output_grid(scene.t_end, scene.dt)
     cuts, _, h_F, h_T, record, _ = held_intervals(grid, hF, hT)
     reals = [n for n in scene.outputs if n != "stuck"]
     vr_in, vr_out = [vr["h_F"], vr["h_T"]], [vr[n] for n in reals]
     values = {n: np.empty(grid.size) for n in scene.outputs}
+    fs = FmuSlave(fmu, "frogslider", start=scene.params.to_dict(), tolerance=scene.tol)
+    slave = fs.s
     try:
-        slave.instantiate()
-        slave.setupExperiment(tolerance=scene.tol, startTime=0.0)
-        slave.enterInitializationMode()
-        params = scene.params.to_dict()
-        slave.setReal([vr[k] for k in params], list(params.values()))
-        slave.exitInitializationMode()
-
         def record_row(k, t):
             slave.setReal(vr_in, [hF.value(t), hT.value(t)])  # friction, stuck: feedthrough
             for n, x in zip(reals, slave.getReal(vr_out)):
@@ -64,7 +102,6 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
             if record[i]:
                 k += 1
                 record_row(k, cuts[i + 1])
-        slave.terminate()
     finally:
-        slave.freeInstance()
+        fs.free()
     return Result(grid, values, scene, {"fmu": str(fmu)})

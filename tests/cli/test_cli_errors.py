@@ -44,3 +44,13 @@ def test_the_parser_imports_no_numerics():
     r = subprocess.run([sys.executable, "-m", "frogslider_core.cli", "scales", "--json"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and '"gamma"' in r.stdout
+
+
+def test_the_default_fmu_is_build_fmus_output():
+    """`frogslider simulate --fmu` and `frogslider doctor` default to dist/FrogSlider.fmu of the
+    source tree, where `python build_fmu.py` writes it."""
+    from pathlib import Path
+
+    from frogslider_core.tools.fmu_run import default_fmu_path
+    root = Path(__file__).resolve().parents[2]
+    assert default_fmu_path() == root / "dist" / "FrogSlider.fmu"

@@ -15,6 +15,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from frogslider_core.model.si import PlateSI
+from frogslider_core.tools.fmu_run import FmuSlave
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.fmu
@@ -26,36 +27,6 @@ def fmus(tmp_path_factory):
     subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "all", "--out",
                     str(out)], check=True, capture_output=True)
     return out / "FrogSlider.fmu", out / "FrogSliderSI.fmu"
-
-
-class Slave:
-    def __init__(self, fmu: Path, name: str, values: dict):
-        self.md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(fmu)),
-                           modelIdentifier=self.md.coSimulation.modelIdentifier,
-                           instanceName=name)
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        if values:
-            self.s.setReal([self.vr[k] for k in values], list(values.values()))
-        self.s.exitInitializationMode()
-        self.t = 0.0
-
-    def set(self, **values):
-        self.s.setReal([self.vr[k] for k in values], list(values.values()))
-
-    def get(self, *names):
-        return dict(zip(names, self.s.getReal([self.vr[n] for n in names])))
-
-    def step(self, h):
-        self.s.doStep(self.t, h)
-        self.t += h
-
-    def free(self):
-        self.s.terminate()
-        self.s.freeInstance()
 
 
 CASES = {
@@ -72,8 +43,8 @@ def test_si_fmu_is_the_tau_fmu_mapped(fmus, case):
     si_values, inputs = CASES[case]
     plate = PlateSI(**si_values)
     P = plate.parameters().to_dict()
-    si = Slave(si_fmu, "si", si_values)
-    tau = Slave(tau_fmu, "tau", P)
+    si = FmuSlave(si_fmu, "si", start=si_values)
+    tau = FmuSlave(tau_fmu, "tau", start=P)
     dt = 0.05 * plate.t_star
     worst = 0.0
     for k in range(200):
@@ -82,8 +53,8 @@ def test_si_fmu_is_the_tau_fmu_mapped(fmus, case):
         tau.set(h_F=plate.h_F(F), h_T=plate.h_T(T_amb))
         si.step(dt)
         tau.step(plate.tau(dt))
-        a = si.get("v", "x", "P", "T_face", "T_center", "F_friction")
-        b = plate.to_si(tau.get("zdot", "z", "p", "theta", "theta_center", "friction"))
+        a = si.reals("v", "x", "P", "T_face", "T_center", "F_friction")
+        b = plate.to_si(tau.reals("zdot", "z", "p", "theta", "theta_center", "friction"))
         for n, x in a.items():
             worst = max(worst, abs(x - b[n]) / max(1e-300, abs(b[n]), 1e-12 * abs(plate.T_ref)
                                                   if n.startswith("T") else abs(b[n])))
@@ -131,7 +102,7 @@ def test_model_descriptions_declare_units_ranges_and_nominals(fmus):
     ("T_ref", 0.0, "T_ref must be > 0 K"),
 ])
 def test_bad_si_parameter_is_an_error_naming_value_and_unit(fmus, name, value, message, capfd):
-    s = Slave(fmus[1], "bad", {})
+    s = FmuSlave(fmus[1], "bad")
     s.s.terminate()
     s.s.freeInstance()
     md = s.md
@@ -150,17 +121,17 @@ def test_bad_si_parameter_is_an_error_naming_value_and_unit(fmus, name, value, m
 
 
 def test_bad_si_input_keeps_the_state(fmus, capfd):
-    s = Slave(fmus[1], "inputs", {"M": 2.388e7})
+    s = FmuSlave(fmus[1], "inputs", start={"M": 2.388e7})
     dt = 0.05 * PlateSI().t_star
     s.step(dt)
-    before = s.get("v", "x", "P", "T_face")
+    before = s.reals("v", "x", "P", "T_face")
     for values, message in (({"T_amb": -1.0}, "T_amb must be > 0 K, got T_amb = -1.0 K"),
                             ({"F": math.nan}, "F must be finite, got F = nan N"),
                             ({"F": 1e5, "T_amb": 0.0}, "T_amb must be > 0 K")):
         with pytest.raises(FMICallException) as e:
             s.set(**values)
         assert e.value.status == 3 and message in capfd.readouterr().out
-    assert s.get("v", "x", "P", "T_face") == before and s.get("F")["F"] == 9.31e4
+    assert s.reals("v", "x", "P", "T_face") == before and s.get("F") == 9.31e4
     s.step(dt)
-    assert all(np.isfinite(list(s.get("v", "x", "P", "T_face").values())))
+    assert all(np.isfinite(list(s.reals("v", "x", "P", "T_face").values())))
     s.free()

@@ -15,9 +15,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from ...scene import Scene, output_grid
-TRIVIAL_FMU = Path(__file__).with_name("TrivialCopy.py")  # the toolchain's floor
-
+from ..fmu_run import FmuSlave
 from .common import SIGNALS, ROOT, Config, pin_blas_threads, timed, Log, _jsonable
+
+TRIVIAL_FMU = Path(__file__).with_name("TrivialCopy.py")  # the toolchain's floor
 
 
 # ------------------------------------------------------------------------------ FMU helpers
@@ -42,29 +43,6 @@ def build_trivial_fmu(dest: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=dest))
 
 
-class _Slave:
-    """An fmpy FMU2Slave on an extracted FMU, initialised at tau = 0."""
-
-    def __init__(self, fmu: Path, unzipdir: str, name: str, params: dict | None = None,
-                 tol: float | None = None):
-        from fmpy import read_model_description
-        from fmpy.fmi2 import FMU2Slave
-        md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.s.instantiate()
-        self.s.setupExperiment(tolerance=tol, startTime=0.0)
-        self.s.enterInitializationMode()
-        if params:
-            self.s.setReal([self.vr[k] for k in params], list(params.values()))
-        self.s.exitInitializationMode()
-
-    def free(self):
-        self.s.terminate()
-        self.s.freeInstance()
-
-
 def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config, log) -> dict:
     """CPU time per step at dt = cfg.step_dt, from tau = 0 on fresh instances, medians of rounds.
 
@@ -87,7 +65,7 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
     clock = time.process_time
 
     def frog_loop(name, master: bool):
-        sl = _Slave(frog_fmu, fz, name, params, scene.tol)
+        sl = FmuSlave(frog_fmu, name, fz, params, scene.tol)
         vr = sl.vr
         reals = [vr[k] for k in ("z", "zdot", "p", "theta", "theta_center", "friction")]
         inp, stuck = [vr["h_F"], vr["h_T"]], [vr["stuck"]]
@@ -130,7 +108,7 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
                         core.outputs(h_F=1.0)
                 put(key, (clock() - c0) / n)
             # the trivial FMU's doStep alone, with the core's work between its doSteps
-            sl = _Slave(trivial_fmu, tz, f"triv{r}polluted")
+            sl = FmuSlave(trivial_fmu, f"triv{r}polluted", tz)
             s, t, core, inside = sl.s, 0.0, scene.make_slider(), 0.0
             for _ in range(n):
                 core.advance(dt, 1.0, 1.0)
@@ -141,7 +119,7 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
             put("trivial_dostep_with_core", inside / n)
             sl.free()
             for key in ("trivial_dostep", "trivial_step"):
-                sl = _Slave(trivial_fmu, tz, f"triv{r}{key}")
+                sl = FmuSlave(trivial_fmu, f"triv{r}{key}", tz)
                 s, t, u, y = sl.s, 0.0, [sl.vr["u"]], [sl.vr["y"]]
                 c0 = clock()
                 if key == "trivial_dostep":

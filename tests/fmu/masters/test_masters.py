@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from frogslider_core.tools.fmu_run import FmuSlave
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
@@ -147,33 +149,6 @@ def gen_fmu(tmp_path_factory) -> Path:
     return fmu
 
 
-class Slave:
-    """One fmpy FMU2Slave, initialized at tau = 0, with name-based access."""
-
-    def __init__(self, fmu: Path, name: str, unzipdir: str):
-        md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        self.s.exitInitializationMode()
-
-    def get(self, name):
-        return self.s.getReal([self.vr[name]])[0]
-
-    def set(self, name, value):
-        self.s.setReal([self.vr[name]], [value])
-
-    def step(self, a, b):
-        self.s.doStep(currentCommunicationPoint=a, communicationStepSize=b - a)
-
-    def free(self):
-        self.s.terminate()
-        self.s.freeInstance()
-
-
 @pytest.fixture(scope="module")
 def unzipped(fmu_path, gen_fmu, tmp_path_factory):
     d = tmp_path_factory.mktemp("unzipped")
@@ -187,21 +162,21 @@ def fmpy_master(fmu_path, gen_fmu, unzipped, times, scheme="jacobi"):
     jacobi: both step from the outputs of the previous point; gauss-seidel: ForceGen steps first
     and FrogSlider takes its new F for the same step. Returns {name: values at times[1:]}.
     """
-    g = Slave(gen_fmu, "gen", unzipped["gen"])
-    f = Slave(fmu_path, "fs", unzipped["fs"])
+    g = FmuSlave(gen_fmu, "gen", unzipped["gen"])
+    f = FmuSlave(fmu_path, "fs", unzipped["fs"])
     out = {n: [] for n in COMPARED}
     try:
         for a, b in zip(times[:-1], times[1:]):
             if scheme == "jacobi":
-                f.set("h_F", g.get("F"))
-                g.set("v", f.get("zdot"))
-                g.step(a, b)
-                f.step(a, b)
+                f.set(h_F=g.get("F"))
+                g.set(v=f.get("zdot"))
+                g.step(b - a, a)
+                f.step(b - a, a)
             else:
-                g.set("v", f.get("zdot"))
-                g.step(a, b)
-                f.set("h_F", g.get("F"))
-                f.step(a, b)
+                g.set(v=f.get("zdot"))
+                g.step(b - a, a)
+                f.set(h_F=g.get("F"))
+                f.step(b - a, a)
             for n in COMPARED:
                 out[n].append(f.get(n))
     finally:
@@ -243,12 +218,12 @@ def test_reference_master_is_the_paper_scene_when_F_is_constant(fmu_path, gen_fm
     g.enterInitializationMode()
     g.setReal([vr["amplitude"]], [0.0])
     g.exitInitializationMode()
-    f = Slave(fmu_path, "fs0", unzipped["fs"])
+    f = FmuSlave(fmu_path, "fs0", unzipped["fs"])
     z = []
     for a, b in zip(GRID[:-1], GRID[1:]):
-        f.set("h_F", g.getReal([vr["F"]])[0])
+        f.set(h_F=g.getReal([vr["F"]])[0])
         g.doStep(a, b - a)
-        f.step(a, b)
+        f.step(b - a, a)
         z.append(f.get("zdot"))
     g.terminate()
     g.freeInstance()

@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import extract
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
 from frogslider_core.model.si import PlateSI  # noqa: E402
+from frogslider_core.tools.fmu_run import FmuSlave  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 H = 0.05            # communication step [s]
@@ -126,51 +126,21 @@ SPRING_START = {"k": K_SPRING, "c": C_DAMPER, "v_d": V_D}
 PLATE_START = {**PLATE, "T_amb": T_AMB}
 
 
-class Slave:
-    def __init__(self, fmu: Path, name: str, unzipdir: str, start: dict):
-        md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        for k, v in start.items():
-            self.set(k, v)
-        self.s.exitInitializationMode()
-
-    def get(self, name):
-        return self.s.getReal([self.vr[name]])[0]
-
-    def get_bool(self, name):
-        return bool(self.s.getBoolean([self.vr[name]])[0])
-
-    def set(self, name, value):
-        self.s.setReal([self.vr[name]], [value])
-
-    def step(self, t, h):
-        self.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-
-    def free(self):
-        self.s.terminate()
-        self.s.freeInstance()
-
-
 def python_master(si_fmu, spring_fmu, tmp_path, n=N, h=H) -> dict:
     """Both FMUs on t_k = k h; Jacobi: at each point the plate takes the spring's F and the spring
     the plate's x, v, then both step. Returns {name: values at t_1..t_n} (and stuck, F)."""
-    plate = Slave(si_fmu, "plate", extract(str(si_fmu), str(tmp_path / "p")), PLATE_START)
-    spring = Slave(spring_fmu, "spring", extract(str(spring_fmu), str(tmp_path / "s")),
-                   SPRING_START)
+    plate = FmuSlave(si_fmu, "plate", extract(str(si_fmu), str(tmp_path / "p")), PLATE_START)
+    spring = FmuSlave(spring_fmu, "spring", extract(str(spring_fmu), str(tmp_path / "s")),
+                      SPRING_START)
     out = {k: [] for k in (*COMPARED, "T_face", "F", "stuck")}
     try:
         for i in range(n):
             t = i * h
-            plate.set("F", spring.get("F"))
-            spring.set("x", plate.get("x"))
-            spring.set("v", plate.get("v"))
-            spring.step(t, h)
-            plate.step(t, h)
+            plate.set(F=spring.get("F"))
+            spring.set(x=plate.get("x"))
+            spring.set(v=plate.get("v"))
+            spring.step(h, t)
+            plate.step(h, t)
             for k in (*COMPARED, "T_face"):
                 out[k].append(plate.get(k))
             out["F"].append(spring.get("F"))
