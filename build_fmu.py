@@ -69,7 +69,10 @@ def stage(model: str, tmp: Path, scene: dict | None) -> tuple[Path, list[Path], 
     pkg.mkdir()
     shutil.copy2(FMU_SRC / "__init__.py", pkg / "__init__.py")
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.md", "*.csv")
-    shutil.copytree(FMU_SRC / "fmi", pkg / "fmi", ignore=ignore)
+    # entry.py (the entry module's template) and docs.py (the documentation page) are build
+    # time only: the FMU runs without them
+    shutil.copytree(FMU_SRC / "fmi", pkg / "fmi", ignore=shutil.ignore_patterns(
+        "__pycache__", "*.pyc", "entry.py", "docs.py"))
     shutil.copytree(FMU_SRC / model, pkg / model, ignore=ignore)
     (pkg / "frogslider_core").mkdir()
     platforms = copy_runtime(pkg / "frogslider_core")
