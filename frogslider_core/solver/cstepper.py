@@ -142,14 +142,6 @@ class Model:
         self.c = FsModel(K=K, M=M, S=S, law=law,
                          **{k: dptr(self.arrays[k]) for k in self.ARRAYS}, **scalars)
 
-    @property
-    def K(self) -> int:
-        return self.c.K
-
-    @property
-    def M(self) -> int:
-        return self.c.M
-
 
 class Cache:
     """fs_cache (the step-coefficient cache + the work buffers of a run), freed with the object."""
