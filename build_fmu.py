@@ -85,10 +85,13 @@ def stage(model: str, tmp: Path, scene: dict | None) -> tuple[Path, list[Path], 
         {"model": model, "build": h, "package": entry.PACKAGE, "protocol": entry.PROTOCOL}))
     # the FMU's Python needs numpy only: the stepper is the C library in frogslider_core/solver
     (tmp / "requirements.txt").write_text("numpy>=1.24\n")
+    # after the build id: which Python built it is no part of what the FMU computes
+    (tmp / native.RECORD).write_text(native.python_record())
     script = tmp / "entry" / f"{model}.py"
     script.parent.mkdir()
     script.write_text(entry.entry_module(model))
-    return script, files + [tmp / entry.INFO_FILE, tmp / "requirements.txt"], platforms
+    return script, files + [tmp / entry.INFO_FILE, tmp / "requirements.txt",
+                            tmp / native.RECORD], platforms
 
 
 def finish_fmu(fmu: Path, model: str, platforms: list[str]) -> None:

@@ -12,7 +12,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-SOURCE = Path(__file__).resolve().parent / "fmi2_status_shim.c"
+RECORD = "frogslider_python.txt"  # in resources/: read by fmi2_python.c (from_record)
+
+HERE = Path(__file__).resolve().parent
+# the shim and its Python finder (fmi2_python.c: which Python a C/C++ host embeds)
+SOURCES = [HERE / "fmi2_status_shim.c", HERE / "fmi2_python.c"]
 
 TARGETS = {
     # target: (compilers to try, output suffix, flags)
@@ -56,10 +60,40 @@ def compile_shim(target: str = "linux64") -> bytes | None:
     with tempfile.TemporaryDirectory() as tmpd:
         out = Path(tmpd) / ("shim" + TARGETS[target][1])
         try:
-            compile_c(target, [SOURCE], out)
+            compile_c(target, SOURCES, out)
         except subprocess.CalledProcessError as e:
             raise RuntimeError(f"compiling the {target} shim failed:\n{e.stderr}") from e
         return out.read_bytes()
+
+
+def python_record() -> str:
+    """resources/frogslider_python.txt: the Python running this build, as the shim's second
+    candidate in a C/C++ host (fmi2_python.c): its executable, version, shared libpython (empty
+    without one), standard library and the folders of its sys.path (where the shim looks for the
+    FMU's requirements without starting it). Only for the platform that built it."""
+    import os
+    import sysconfig
+
+    c = sysconfig.get_config_var
+    lib = Path(c("LIBDIR") or "", c("INSTSONAME") or "")
+    shared = bool(c("Py_ENABLE_SHARED")) and lib.is_file()
+    platform = {"linux": "linux64", "win32": "win64", "darwin": "darwin64"}.get(sys.platform, "")
+    lines = ["# The Python that built this FMU: a C/C++ host's embedded interpreter when it is",
+             "# still there (see the FMU's documentation, 'Hosts').",
+             f"platform={platform}",
+             f"executable={sys.executable}",
+             f"version={sys.version_info[0]}.{sys.version_info[1]}",
+             f"libpython={lib if shared else ''}",
+             f"stdlib={sysconfig.get_paths()['stdlib']}",
+             f"prefix={sys.prefix}",
+             f"base_prefix={sys.base_prefix}",
+             f"venv={int(sys.prefix != sys.base_prefix)}"]
+    # the build script's folder (sys.path[0], and build_fmu.py inserts it again) is not on the
+    # embedded interpreter's path
+    script = os.path.dirname(os.path.abspath(sys.argv[0])) if sys.argv and sys.argv[0] else ""
+    lines += [f"site={p}" for p in dict.fromkeys(sys.path[1:])
+              if p and p not in (sys.path[0], script) and os.path.isdir(p)]
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

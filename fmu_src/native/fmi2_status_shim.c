@@ -60,6 +60,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmi2_python.h"
+
 /* ================================================================ platform section (only here)
  * EXPORT, a recursive mutex, run-once, and loading <self>_pythonfmu.<ext> beside this library. */
 #ifdef _WIN32
@@ -400,9 +402,40 @@ static void load_inner(void) {
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
 
+/* The master's logger outside any instance (fmi2Instantiate before the instance exists). */
+static void log_to_master(const fmi2CallbackFunctions* functions, fmi2String name,
+                          fmi2Status status, const char* message) {
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, name ? name : "", status,
+                          status >= fmi2Error ? "logStatusError" : "logAll", "%s", message);
+}
+
+/* The embedded Python first (fmi2_python.c): pythonfmu's library cannot even be loaded before
+ * a libpython is in the process. */
+static int prepare_python(fmi2String name, fmi2String resources,
+                          const fmi2CallbackFunctions* functions, fmi2Boolean loggingOn) {
+    char res[4096], report[16384];  /* one line */
+    int ok = python_prepare(python_uri_to_path(resources, res, sizeof res) ? res : NULL, report,
+                            sizeof report);
+    if (!ok) {
+        log_to_master(functions, name, fmi2Error, report);
+    } else if (loggingOn && report[0]) {
+        log_to_master(functions, name, fmi2OK, report);
+    }
+    return ok;
+}
+
+/* Not FMI: which Python a C/C++ host would embed, and why (for `frogslider doctor`, which
+ * cannot ask from its own process: it already holds a Python). Returns 1 if one is usable. */
+EXPORT int frogslider_python_plan(const char* resources, char* report, size_t size) {
+    return python_plan(resources, report, size);
+}
+
 EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                                      fmi2String resources, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
+    if (type == fmi2CoSimulation && !prepare_python(name, resources, functions, loggingOn))
+        return NULL;
     run_once();
     const char* why = !in_fmi2Instantiate ? (load_error[0] ? load_error : "fmi2 shim: inner library missing")
                       : type != fmi2CoSimulation ? "fmi2Instantiate: this FMU supports co-simulation only"
