@@ -24,6 +24,7 @@ TESTS = Path(__file__).resolve().parent
 
 # where a test lives -> its tiers (prefixes of the path relative to tests/)
 TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c_host")),
+         ("fmu/test_c_host_python.py", ("fmu", "c_host")),
          ("fmu/", ("fmu",)), ("tools/test_doctor.py", ("fmu",)),
          ("tools/test_extremes.py::test_case_through_the_fmu", ("fmu",)),
          ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
@@ -58,6 +59,17 @@ def fmu_path(tmp_path_factory) -> Path:
     subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "tau", "--out",
                     str(out)], check=True, capture_output=True)
     fmu = out / "FrogSlider.fmu"
+    assert fmu.is_file()
+    return fmu
+
+
+@pytest.fixture(scope="session")
+def si_fmu_path(tmp_path_factory) -> Path:
+    """FrogSliderSI.fmu, built once per session by the project's own build script."""
+    out = tmp_path_factory.mktemp("si_fmu")
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "si", "--out",
+                    str(out)], check=True, capture_output=True)
+    fmu = out / "FrogSliderSI.fmu"
     assert fmu.is_file()
     return fmu
 

@@ -2,9 +2,9 @@
 
 The FMU is pythonfmu-based: its native library runs Python code from the FMU's resources and
 links no libpython. It uses the Python of the process that loads it: a Python host (fmpy,
-libcosimpy, ecospy, cofmupy, ...) provides its own interpreter; a non-Python host (a C/C++
-master) must LD_PRELOAD a libpython and let that interpreter find numpy and scipy. When the
-imports fail, pythonfmu fails at fmi2Instantiate, and some masters say nothing about it.
+libcosimpy, ecospy, cofmupy, ...) provides its own interpreter; in a non-Python host (a C/C++
+master) the FMU's status shim finds one itself (fmu_src/native/fmi2_python.c) and loads its
+libpython. When the imports fail, pythonfmu fails at fmi2Instantiate.
 
 Checks, each [ok], [warn] or [FAIL]; exit status 0 when nothing failed, else 1:
   FMU                the file, FMI 2.0 co-simulation, pythonfmu resources
@@ -13,10 +13,12 @@ Checks, each [ok], [warn] or [FAIL]; exit status 0 when nothing failed, else 1:
                      the process; whether the shim has the exit fix
   Python             the interpreter whose environment the FMU will use (--python, default
                      $FROGSLIDER_DOCTOR_PYTHON or this one), its shared libpython
-  non-Python host    the LD_PRELOAD / PYTHONHOME / PYTHONPATH line such a host needs
+  C/C++ host         which Python the FMU's shim will embed there, and why (the shim's own
+                     search, asked without loading anything); FAIL when none is usable
+  by hand            the former LD_PRELOAD / PYTHONHOME / PYTHONPATH line (a fallback note)
   imports            numpy, frogslider_core (from the FMU's resources), pythonfmu and
                      the slave module, in that Python with the resources first on sys.path
-  imports (embedded) the same under the environment of the line above, as a C host sees them
+  imports (C host)   the same in the Python a C/C++ host will embed
   requirements       resources/requirements.txt against that Python's installed packages
   smoke test         fmpy in that Python: instantiate, initialize, one doStep, read zdot
 """
@@ -292,7 +294,7 @@ def _check_native(info) -> list[Check]:
     checks = [Check(status, "native library: binaries/linux64/" + main.name, details)]
     if py_symbols:
         checks[0].details.append("so the host process must already hold a libpython: a Python "
-                                 "host does; a C/C++ host needs LD_PRELOAD (below)")
+                                 "host does; in a C/C++ host the status shim loads one (below)")
     if inner.is_file():
         shim = main.read_bytes()
         inner_bytes = inner.read_bytes()
@@ -350,14 +352,49 @@ def embedded_environment() -> dict | None:
 
 
 def _check_recipe(py) -> Check:
+    """The former set-up by hand (fallback note): a Python preloaded by the host is used as is."""
     if not py.get("libpython"):
-        return Check(WARN, "non-Python host: not possible with this Python (no shared libpython)")
+        return Check(WARN, "C/C++ host, by hand: not possible with this Python (no shared "
+                     "libpython)")
     env = _embedded_env(py)
     line = " ".join(f"{k}={shlex.quote(v)}" for k, v in env.items()) + " <your-host> ..."
-    return Check(OK, "non-Python host (C/C++ master) needs this environment:", [
-        line, "(LD_PRELOAD: pythonfmu's library expects the Python C API in the process; "
-              "PYTHONHOME/PYTHONPATH: the embedded interpreter's standard library and "
-              "numpy/scipy)"])
+    return Check(OK, "C/C++ host, by hand (fallback, not needed): this Python preloaded", [
+        line, "(a Python already in the process is used as it is; the status shim's own "
+              "choice above needs none of these variables)"])
+
+
+def plan_c_host(info) -> tuple[bool, str]:
+    """Which Python the FMU's status shim would embed in a C/C++ host started with this
+    environment, and why: the shim's own search (fmi2_python.c), asked through its export
+    frogslider_python_plan without loading anything (this process already holds a Python)."""
+    import ctypes
+
+    shim = info["dir"] / "binaries" / "linux64" / f"{info['id']}.so"
+    lib = ctypes.CDLL(str(shim))
+    fn = getattr(lib, "frogslider_python_plan", None)
+    if fn is None:
+        return False, "this FMU's status shim does not look for a Python itself (built before it did)"
+    fn.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_size_t]
+    fn.restype = ctypes.c_int
+    buf = ctypes.create_string_buffer(16384)
+    ok = fn(str(info["resources"]).encode(), buf, len(buf))
+    return bool(ok), buf.value.decode(errors="replace")
+
+
+def _check_c_host(info) -> tuple[Check, str | None]:
+    """(Check, the chosen python executable or None)."""
+    title = "C/C++ host (no set-up): the Python the FMU's shim will embed"
+    if not sys.platform.startswith("linux"):
+        return Check(WARN, title + ": asked on Linux only"), None
+    ok, report = plan_c_host(info)
+    steps = report.split(": ", 2)[-1].split("; ") if ": " in report else [report]
+    if not ok:
+        return Check(FAIL, title + ": none usable", steps), None  # the last says what to do
+    chosen = next(s for s in steps if "would be chosen" in s)
+    exe = chosen.split("would be chosen (Python ", 1)[1].split(": ", 1)[1].rsplit(", ", 1)[0]
+    return Check(OK, f"{title}: {exe}", steps + [
+        "order: a Python already in the process; FROGSLIDER_PYTHON; the Python that built the "
+        "FMU; python3, then python, on PATH"]), exe
 
 
 def _requirements(info) -> list[str]:
@@ -440,22 +477,17 @@ def run_doctor(fmu: Path, python: str | None = None, smoke: bool = True) -> list
         checks.append(pcheck)
         if py is None:
             return checks
+        ccheck, c_python = _check_c_host(info)
+        checks.append(ccheck)
         checks.append(_check_recipe(py))
         icheck, res = _import_check([exe], _clean_env(), info,
                                     "imports in that Python (resources/ first on sys.path)")
         checks.append(icheck)
-        if py.get("libpython"):
-            base = py["base_executable"]
-            if base and Path(base).is_file():
-                env = _embedded_env(py)
-                env.pop("LD_PRELOAD")
-                echeck, _ = _import_check([base, "-s"], _clean_env(env), info,
-                                          "imports as a non-Python host sees them (the "
-                                          "environment above)")
-                checks.append(echeck)
-            else:
-                checks.append(Check(WARN, "imports as a non-Python host sees them: not checked",
-                                    [f"base interpreter {base!r} not found"]))
+        if c_python:
+            # the embedded interpreter starts as that executable does (its venv, site, .pth)
+            echeck, _ = _import_check([c_python], _clean_env(), info,
+                                      f"imports as a C/C++ host sees them ({c_python})")
+            checks.append(echeck)
         checks.append(_check_requirements(res, info))
         if smoke:
             checks.append(_check_smoke(exe, info))

@@ -1,8 +1,11 @@
-"""FrogSlider in a non-Python host: tests/c_host/host.c, a small C program that dlopens the FMU.
+"""FrogSlider in a non-Python host: tests/fmu/c_host/host.c, a small C program that dlopens the FMU.
 
-pythonfmu's library links no libpython (its Py_* symbols are undefined): a C host must
-LD_PRELOAD the libpython of the interpreter whose numpy/scipy the FMU should use, and point the
-embedded interpreter at them (PYTHONPATH; PYTHONHOME for the standard library).
+pythonfmu's library links no libpython (its Py_* symbols are undefined). The FMU's status shim
+(fmu_src/native/fmi2_python.c) finds a Python and loads its libpython globally before it loads
+that library, so a C host needs no set-up: the tests below run the host from an empty
+environment (`env -i PATH=/usr/bin:/bin HOME=...`), as a master started from a desktop has.
+The former recipe (LD_PRELOAD=<libpython>, PYTHONHOME, PYTHONPATH) still works: a Python already
+in the process is used as it is.
 
 The exit crash: pythonfmu 0.7's library, NODELETE through its STB_GNU_UNIQUE symbols,
 keeps its interpreter guard in a static std::shared_ptr that the exit handlers destroy, then its
@@ -80,9 +83,23 @@ def fmpy_zdot(fmu_path):
     return r["time"][1:], r["zdot"][1:]
 
 
-def run(host, unzipdir, *args, extra_env=None, timeout=120):
-    env = embedded_python_env()
-    env.update(extra_env or {})
+# This machine's OpenBLAS settings (set for every process here: older OpenBLAS builds crash or
+# compute wrongly on some processors without them). They choose numpy's BLAS kernel, so without
+# them the last bits differ from fmpy's run in this process; they are no Python set-up.
+MACHINE_BLAS = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+
+
+def empty_env(home: Path, **extra) -> dict:
+    """What a C/C++ master started from a desktop has: no LD_PRELOAD, PYTHONHOME or PYTHONPATH,
+    and only the system's folders on PATH."""
+    return {"PATH": "/usr/bin:/bin", "HOME": str(home), **MACHINE_BLAS, **extra}
+
+
+def run(host, unzipdir, *args, extra_env=None, env=None, timeout=120):
+    """The host on unzipdir: in `env` as given, else with this interpreter preloaded by hand."""
+    if env is None:
+        env = embedded_python_env()
+        env.update(extra_env or {})
     return subprocess.run([str(host), str(unzipdir), *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 
@@ -98,13 +115,14 @@ def shim_has_exit_fix(unzipdir: Path) -> bool:
     return b"finalizePythonInterpreter" in shim.read_bytes()
 
 
-def test_c_host_equals_fmpy_100_runs(host, unzipdir, fmpy_zdot):
-    """The paper scene (400 steps of 0.05) 100 times: every run exits 0 and prints fmpy's zdot."""
+def test_c_host_equals_fmpy_100_runs(host, unzipdir, fmpy_zdot, tmp_path):
+    """The paper scene (400 steps of 0.05) 100 times from an empty environment: every run exits
+    0 and prints fmpy's zdot."""
     t_ref, z_ref = fmpy_zdot
     assert shim_has_exit_fix(unzipdir)
     bad = []
     with ThreadPoolExecutor(max_workers=2) as pool:
-        for r in pool.map(lambda _: run(host, unzipdir), range(RUNS)):
+        for r in pool.map(lambda _: run(host, unzipdir, env=empty_env(tmp_path)), range(RUNS)):
             t, z = parse(r.stdout)  # printed (and flushed) before any trouble at exit
             assert np.allclose(t, t_ref, rtol=0, atol=1e-12)
             assert np.array_equal(z, z_ref)
@@ -113,24 +131,20 @@ def test_c_host_equals_fmpy_100_runs(host, unzipdir, fmpy_zdot):
     assert not bad, f"{len(bad)}/{RUNS} runs failed, e.g. {bad[0]}"
 
 
-def test_c_host_without_ld_preload_fails_loudly(host, unzipdir):
-    """No libpython in the process: the shim reports why, and fmi2Instantiate returns NULL."""
-    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
-    r = subprocess.run([str(host), str(unzipdir), "--steps", "1"], env=env,
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 4
-    assert "undefined symbol" in r.stderr and "FrogSlider_pythonfmu.so" in r.stderr
-
-
 @pytest.mark.parametrize("variant", [
     [], ["--no-free"], ["--no-terminate", "--no-free"], ["--dlclose"], ["--exit", "exit"],
     ["--runs", "3"], ["--runs", "2", "--reload"],
 ])
-def test_clean_exit_in_every_call_sequence(host, unzipdir, fmpy_zdot, variant):
+@pytest.mark.parametrize("setup", ["empty environment", "preloaded by hand"])
+def test_clean_exit_in_every_call_sequence(host, unzipdir, fmpy_zdot, variant, setup, tmp_path):
     """Clean exit in every call sequence, also under the malloc stress (no tcache) that made
-    pythonfmu's late write abort, with the same numbers."""
-    for env in (None, NO_TCACHE):
-        r = run(host, unzipdir, "--quiet", *variant, extra_env=env)
-        assert r.returncode == 0, (variant, env, r.returncode, r.stderr[-300:])
+    pythonfmu's late write abort, with the same numbers: with the Python the shim loads, and
+    with the one a user preloaded by hand (the former recipe)."""
+    for stress in (None, NO_TCACHE):
+        if setup == "empty environment":
+            r = run(host, unzipdir, "--quiet", *variant, env=empty_env(tmp_path, **(stress or {})))
+        else:
+            r = run(host, unzipdir, "--quiet", *variant, extra_env=stress)
+        assert r.returncode == 0, (variant, stress, r.returncode, r.stderr[-300:])
         last = [float(x) for x in r.stdout.split()]
         assert last and all(x == fmpy_zdot[1][-1] for x in last)

@@ -40,6 +40,20 @@ def test_doctor_passes_on_the_built_fmu(fmu_path, capsys):
     assert f"frogslider_core {frogslider_core.__version__}" in out and "(from the FMU's resources)" in out
     assert "numpy>=1.24:" in out and "scipy" not in out.split("requirements")[-1]
     assert "smoke test (fmpy)" in out and "zdot = " in out
+    # a C/C++ host needs no set-up: the shim's own choice, the by-hand line only as a fallback
+    assert "the Python the FMU's shim will embed: " in out
+    assert "would be chosen" in out and "fallback, not needed" in out
+    assert "imports as a C/C++ host sees them" in out
+
+
+def test_doctor_says_a_c_host_would_find_no_python(fmu_path, bare_python):
+    """FROGSLIDER_PYTHON naming a Python without numpy: the C/C++ host check fails, with the
+    shim's own message."""
+    r = run_cli(str(fmu_path), "--no-smoke", env={"FROGSLIDER_PYTHON": str(bare_python)})
+    assert r.returncode == 1
+    assert "[FAIL] C/C++ host (no set-up): the Python the FMU's shim will embed: none usable" \
+        in r.stdout
+    assert f"FROGSLIDER_PYTHON = {bare_python}: no numpy" in r.stdout
 
 
 def test_doctor_reports_a_python_without_numpy(fmu_path, bare_python):

@@ -14,11 +14,15 @@
  *   --exit MODE   how the process ends: return (from main, default), exit (exit(0)),
  *                 _exit (_exit(0): no atexit handlers, no ELF destructors)
  *   --quiet       print only the last zdot
+ *   --model NAME  the model identifier (default FrogSlider; FrogSliderSI for the SI FMU)
+ *   --output NAME the output printed (default zdot; v for FrogSliderSI)
+ *   --instances K K live instances at once, stepped side by side (default 1); each prints
+ *   --log         loggingOn = fmi2True, and every message the FMU logs goes to stderr
  *
- * Prints "tau zdot" after each doStep (%.17g), reads zdot's value reference and the GUID from
- * modelDescription.xml, and exits 0 when every FMI call returned fmi2OK (or fmi2Warning).
- * The embedded Python is whatever libpython the process has: a host like this one needs
- * LD_PRELOAD=<libpython3.X.so> and PYTHONPATH (or PYTHONHOME) so that numpy/scipy resolve.
+ * Prints "t value" after each doStep (%.17g; with K instances, K values per line), reads the
+ * output's value reference and the GUID from modelDescription.xml, and exits 0 when every FMI
+ * call returned fmi2OK (or fmi2Warning); 4 when one failed (fmi2Instantiate returning NULL too).
+ * The host does nothing about Python: the FMU's status shim finds and loads one itself.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -55,6 +59,8 @@ typedef fmi2Status (*SetupExperiment_t)(fmi2Component, fmi2Boolean, fmi2Real, fm
 typedef fmi2Status (*Void_t)(fmi2Component);
 typedef fmi2Status (*GetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
 typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+
+static int log_all = 0;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
@@ -143,14 +149,16 @@ int main(int argc, char** argv) {
         fprintf(stderr, "usage: %s UNZIPDIR [--lib PATH] [--steps N] [--dt H] [--runs K] "
                         "[--no-terminate] [--no-free] [--dlclose] [--reload] "
                         "[--exit return|exit|_exit] "
-                        "[--quiet]\n", argv[0]);
+                        "[--quiet] [--model NAME] [--output NAME] [--instances K] [--log]\n", argv[0]);
         return 2;
     }
     char dir[PATH_MAX];
     if (!realpath(argv[1], dir)) { perror(argv[1]); return 2; }
-    char libpath[PATH_MAX + 64];
-    snprintf(libpath, sizeof libpath, "%s/binaries/linux64/FrogSlider.so", dir);
+    char libpath[PATH_MAX + 64] = "";
     int steps = 400, runs = 1, terminate = 1, freeinst = 1, close_lib = 0, reload = 0, quiet = 0;
+    int instances = 1;
+    const char* model = "FrogSlider";
+    const char* output = "zdot";
     double dt = 0.05;
     const char* exit_mode = "return";
     for (int i = 2; i < argc; i++) {
@@ -166,21 +174,28 @@ int main(int argc, char** argv) {
         else if (!strcmp(a, "--dlclose")) close_lib = 1;
         else if (!strcmp(a, "--reload")) reload = 1;
         else if (!strcmp(a, "--quiet")) quiet = 1;
+        else if (!strcmp(a, "--log")) log_all = 1;
+        else if (!strcmp(a, "--model") && v) { model = v; i++; }
+        else if (!strcmp(a, "--output") && v) { output = v; i++; }
+        else if (!strcmp(a, "--instances") && v) { instances = atoi(v); i++; }
         else { fprintf(stderr, "host: unknown option %s\n", a); return 2; }
     }
+    if (instances < 1 || instances > 16) { fprintf(stderr, "host: --instances 1..16\n"); return 2; }
+    if (!libpath[0]) snprintf(libpath, sizeof libpath, "%s/binaries/linux64/%s.so", dir, model);
 
     char mdpath[PATH_MAX + 32];
     snprintf(mdpath, sizeof mdpath, "%s/modelDescription.xml", dir);
     char* md = slurp(mdpath);
     if (!md) { perror(mdpath); return 2; }
-    char guid[256], vrtext[32];
-    const char* zdot = strstr(md, "name=\"zdot\"");
-    if (!attribute(md, "guid", guid, sizeof guid) || !zdot ||
-        !attribute(zdot, "valueReference", vrtext, sizeof vrtext)) {
-        fprintf(stderr, "host: no guid or zdot in %s\n", mdpath);
+    char guid[256], vrtext[32], key[160];
+    snprintf(key, sizeof key, "name=\"%s\"", output);
+    const char* var = strstr(md, key);
+    if (!attribute(md, "guid", guid, sizeof guid) || !var ||
+        !attribute(var, "valueReference", vrtext, sizeof vrtext)) {
+        fprintf(stderr, "host: no guid or %s in %s\n", output, mdpath);
         return 2;
     }
-    fmi2ValueReference vr_zdot = (fmi2ValueReference)strtoul(vrtext, NULL, 10);
+    fmi2ValueReference vr_out = (fmi2ValueReference)strtoul(vrtext, NULL, 10);
     free(md);
 
     Api api;
@@ -192,22 +207,36 @@ int main(int argc, char** argv) {
 
     for (int r = 0; r < runs; r++) {
         if (reload) load(libpath, &api);
-        fmi2Component c = api.instantiate("host", fmi2CoSimulation, guid, uri, &cb, 0, 0);
-        if (!c) { fprintf(stderr, "host: fmi2Instantiate returned NULL\n"); return 4; }
-        CHECK(api.setup(c, 0, 0.0, 0.0, 1, steps * dt), "fmi2SetupExperiment");
-        CHECK(api.enter_init(c), "fmi2EnterInitializationMode");
-        CHECK(api.exit_init(c), "fmi2ExitInitializationMode");
-        double z = 0.0;
+        fmi2Component c[16];
+        for (int j = 0; j < instances; j++) {
+            c[j] = api.instantiate("host", fmi2CoSimulation, guid, uri, &cb, 0, log_all);
+            if (!c[j]) { fprintf(stderr, "host: fmi2Instantiate returned NULL\n"); return 4; }
+            CHECK(api.setup(c[j], 0, 0.0, 0.0, 1, steps * dt), "fmi2SetupExperiment");
+            CHECK(api.enter_init(c[j]), "fmi2EnterInitializationMode");
+            CHECK(api.exit_init(c[j]), "fmi2ExitInitializationMode");
+        }
+        double z[16] = {0.0};
         for (int k = 0; k < steps; k++) {
             double t = k * dt;  /* fmpy's communication points: k * dt, step (k + 1) * dt - t */
-            CHECK(api.do_step(c, t, (k + 1) * dt - t, 1), "fmi2DoStep");
-            CHECK(api.get_real(c, &vr_zdot, 1, &z), "fmi2GetReal");
-            if (!quiet) printf("%.17g %.17g\n", (k + 1) * dt, z);
+            for (int j = 0; j < instances; j++) {
+                CHECK(api.do_step(c[j], t, (k + 1) * dt - t, 1), "fmi2DoStep");
+                CHECK(api.get_real(c[j], &vr_out, 1, &z[j]), "fmi2GetReal");
+            }
+            if (!quiet) {
+                printf("%.17g", (k + 1) * dt);
+                for (int j = 0; j < instances; j++) printf(" %.17g", z[j]);
+                printf("\n");
+            }
         }
-        if (quiet) printf("%.17g\n", z);
+        if (quiet) {
+            for (int j = 0; j < instances; j++) printf("%s%.17g", j ? " " : "", z[j]);
+            printf("\n");
+        }
         fflush(stdout);
-        if (terminate) CHECK(api.terminate(c), "fmi2Terminate");
-        if (freeinst) api.free_instance(c);
+        for (int j = 0; j < instances; j++) {
+            if (terminate) CHECK(api.terminate(c[j]), "fmi2Terminate");
+            if (freeinst) api.free_instance(c[j]);
+        }
         if (reload) unload(&api);
     }
     fflush(stdout);
