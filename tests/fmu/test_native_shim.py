@@ -34,6 +34,43 @@ _spec.loader.exec_module(build)
 EXT = {"linux64": ".so", "win64": ".dll"}
 
 
+def standin_python(target: str, folder: Path, version: str = "399") -> tuple[Path, str]:
+    """A stand-in Python install under folder (tests/native/standin_python.c as its libpython):
+    (its folder, the python executable's path as the shim sees it). linux64: bin/python3, a
+    script answering the finder's probe; win64: python.exe beside python3XY.dll, python3.dll
+    and Lib/ (the finder reads only files there)."""
+    major, minor = version[0], version[1:]
+    if target == "linux64":
+        root = folder / "standin_py"
+        (root / "bin").mkdir(parents=True)
+        (root / "lib" / f"python{major}.{minor}").mkdir(parents=True)
+        (root / "lib" / f"python{major}.{minor}" / "os.py").write_text("")
+        build.compile_c(target, [NATIVE / "standin_python.c"],
+                        root / "lib" / f"libpython{major}.{minor}.so")
+        exe = root / "bin" / "python3"
+        exe.write_text(f"""#!/bin/sh
+echo version={major}.{minor}
+echo executable={exe}
+echo libpython={root}/lib/libpython{major}.{minor}.so
+echo stdlib={root}/lib/python{major}.{minor}
+echo missing=
+""")
+        exe.chmod(0o755)
+        return root, str(exe)
+    root = folder / f"Python{version}"
+    (root / "Lib" / "site-packages").mkdir(parents=True)
+    (root / "Lib" / "os.py").write_text("")
+    (root / "python.exe").write_bytes(b"MZ")  # the finder only looks for the file
+    for dll in (f"python{version}.dll", "python3.dll"):
+        build.compile_c(target, [NATIVE / "standin_python.c"], root / dll)
+    return root, winpath(root / "python.exe")
+
+
+def winpath(p: Path) -> str:
+    """The path under wine's Z: drive."""
+    return "Z:" + str(p).replace("/", "\\")
+
+
 def compile_host(target: str, folder: Path) -> Path:
     """shim as fmu<ext>, the stand-in behind it as fmu_pythonfmu<ext>, and the host."""
     if build.compiler(target) is None:
@@ -60,9 +97,47 @@ def result_lines(r: subprocess.CompletedProcess) -> list[str]:
 def native_lines(tmp_path_factory):
     folder = tmp_path_factory.mktemp("shim_linux64")
     host = compile_host("linux64", folder)
+    _, exe = standin_python("linux64", folder)
+    log = folder / "program_name.txt"
     r = subprocess.run([str(host), str(folder / "fmu.so")], capture_output=True, text=True,
-                       timeout=120)
+                       timeout=120, env=dict(os.environ, FROGSLIDER_PYTHON=exe,
+                                             FS_STANDIN_LOG=str(log)))
+    assert log.read_text() == exe  # the interpreter would start as that executable
     return result_lines(r)
+
+
+def finder(host, lib, env, cwd=None, wine=None):
+    """One instantiation through the shim's Python finder: (instantiated, status, message)."""
+    cmd = [wine, host.name, lib] if wine else [str(host), lib]
+    r = subprocess.run([*cmd, "--instantiate-only"], capture_output=True, text=True,
+                       timeout=300, env=env, cwd=cwd)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.replace("\r\n", "\n").splitlines()
+    logs = [ln.split(" ", 2)[1:] for ln in lines if ln.startswith("log ")]
+    assert logs, r.stdout  # the finder always says what it did (loggingOn is on)
+    status, message = logs[0]  # the finder's message comes first
+    return int(lines[-1] == "instantiated 1"), int(status), message
+
+
+def test_python_finder_native(tmp_path):
+    """linux64: nothing usable is one fmi2Error naming each candidate; python3 on PATH is
+    probed and chosen; FROGSLIDER_PYTHON wins."""
+    host = compile_host("linux64", tmp_path)
+    root, exe = standin_python("linux64", tmp_path)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    log = tmp_path / "program_name.txt"
+    base = {"HOME": str(tmp_path), "FS_STANDIN_LOG": str(log)}
+    ok, st, msg = finder(host, str(tmp_path / "fmu.so"), {**base, "PATH": str(empty)})
+    assert (ok, st) == (0, 3)
+    assert msg.startswith("fmu: no Python with the FMU's requirements found: FROGSLIDER_PYTHON "
+                          "unset; build Python: no record")
+    assert "python3 on PATH: not found; python on PATH: not found." in msg
+    assert "set FROGSLIDER_PYTHON" in msg and not log.exists()
+    ok, st, msg = finder(host, str(tmp_path / "fmu.so"), {**base, "PATH": str(root / "bin")})
+    assert (ok, st) == (1, 0)
+    assert f"python3 on PATH = {exe}: chosen (Python 3.99: {exe}," in msg
+    assert log.read_text() == exe
 
 
 def test_shim_contract_native(native_lines):
@@ -74,18 +149,76 @@ def test_shim_contract_native(native_lines):
     assert got["thread_error_calls_wrong_status"] == "0"
 
 
-def test_shim_contract_win64_under_wine(native_lines, tmp_path_factory):
+@pytest.fixture(scope="module")
+def wine_env(tmp_path_factory):
     wine = shutil.which("wine") or shutil.which("wine64")
     if wine is None:
         pytest.skip("wine is not installed (Debian: apt-get install wine wine64)")
-    folder = tmp_path_factory.mktemp("shim_win64")
-    host = compile_host("win64", folder)
     env = dict(os.environ, WINEDEBUG="-all")
     # a prefix of its own unless one is given (the first run creates it: a few seconds)
     env.setdefault("WINEPREFIX", str(tmp_path_factory.mktemp("wineprefix")))
-    r = subprocess.run([wine, host.name, "fmu.dll"], cwd=folder, env=env, capture_output=True,
-                       text=True, timeout=600)
+    return wine, env
+
+
+def test_shim_contract_win64_under_wine(native_lines, wine_env, tmp_path_factory):
+    wine, env = wine_env
+    folder = tmp_path_factory.mktemp("shim_win64")
+    host = compile_host("win64", folder)
+    _, exe = standin_python("win64", folder)
+    log = folder / "program_name.txt"
+    r = subprocess.run([wine, host.name, "fmu.dll"], cwd=folder, capture_output=True, text=True,
+                       timeout=600, env=dict(env, FROGSLIDER_PYTHON=exe, FS_STANDIN_LOG=str(log)))
+    assert log.read_text() == exe
     assert result_lines(r) == native_lines
+
+
+def test_python_finder_win64_under_wine(wine_env, tmp_path):
+    """win64 against stand-in DLLs: nothing usable is one fmi2Error naming each candidate; the
+    PEP 514 registry key, then PATH, then FROGSLIDER_PYTHON (a venv: its pyvenv.cfg's home holds
+    python3XY.dll, python3.dll and Lib) are found and python3XY.dll is loaded by full path."""
+    wine, env = wine_env
+    host = compile_host("win64", tmp_path)
+    root, exe = standin_python("win64", tmp_path)
+    log = tmp_path / "program_name.txt"
+    env = dict(env, FS_STANDIN_LOG=str(log))
+    env.pop("FROGSLIDER_PYTHON", None)
+
+    def run(**extra):
+        if log.exists():
+            log.unlink()
+        return finder(host, "fmu.dll", dict(env, **extra), cwd=tmp_path, wine=wine)
+
+    ok, st, msg = run()
+    assert (ok, st) == (0, 3), msg
+    assert "FROGSLIDER_PYTHON unset; build Python: no record" in msg
+    assert "registry (PEP 514): no Python registered; python3.exe on PATH: not found; " \
+           "python.exe on PATH: not found." in msg
+    key = "HKCU\\Software\\Python\\PythonCore\\3.99\\InstallPath"
+    subprocess.run([wine, "reg", "add", key, "/ve", "/d", winpath(root), "/f"], env=env,
+                   check=True, capture_output=True, timeout=300)
+    try:
+        ok, st, msg = run()
+        assert (ok, st) == (1, 0), msg
+        assert f"registry HKCU\\3.99 = {exe}: chosen (Python 3.99: {exe}, " \
+               f"{winpath(root / 'python399.dll')})" in msg
+        assert log.read_text() == exe
+    finally:
+        subprocess.run([wine, "reg", "delete", "HKCU\\Software\\Python", "/f"], env=env,
+                       capture_output=True, timeout=300)
+    ok, st, msg = run(WINEPATH=winpath(root))
+    assert (ok, st) == (1, 0), msg
+    assert "registry (PEP 514): no Python registered; python3.exe on PATH: not found; " \
+           "python.exe on PATH = " in msg and ": chosen (Python 3.99" in msg
+    venv = tmp_path / "venv"
+    (venv / "Scripts").mkdir(parents=True)
+    (venv / "Scripts" / "python.exe").write_bytes(b"MZ")
+    (venv / "pyvenv.cfg").write_text(f"home = {winpath(root)}\nversion = 3.99.0\n")
+    vexe = winpath(venv / "Scripts" / "python.exe")
+    ok, st, msg = run(FROGSLIDER_PYTHON=vexe)
+    assert (ok, st) == (1, 0), msg
+    assert f"FROGSLIDER_PYTHON = {vexe}: chosen (Python 3.99: {vexe}, " \
+           f"{winpath(root / 'python399.dll')})" in msg
+    assert log.read_text() == vexe  # the venv's python: Python finds its pyvenv.cfg from it
 
 
 def test_build_drops_win64_without_mingw(tmp_path, monkeypatch):

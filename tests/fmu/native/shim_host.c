@@ -87,9 +87,10 @@ static GetBooleanStatus_t GetBooleanStatus;
 static GetStringStatus_t GetStringStatus;
 
 /* the last message logged on this thread */
-static __thread char last_msg[2048];
+static __thread char last_msg[16384];
 static __thread fmi2Status last_status;
 static int failures = 0;
+static int echo_log = 0; /* --instantiate-only: every message as "log STATUS TEXT" */
 
 static void logger(fmi2ComponentEnvironment env, fmi2String inst, fmi2Status st, fmi2String cat,
                    fmi2String fmt, ...) {
@@ -99,6 +100,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String inst, fmi2Status st,
     vsnprintf(last_msg, sizeof last_msg, fmt, ap);
     va_end(ap);
     last_status = st;
+    if (echo_log) printf("log %d %s\n", (int)st, last_msg);
 }
 static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 
@@ -177,6 +179,14 @@ int main(int argc, char** argv) {
     LOAD(GetIntegerStatus, GetIntegerStatus_t, "fmi2GetIntegerStatus")
     LOAD(GetBooleanStatus, GetBooleanStatus_t, "fmi2GetBooleanStatus")
     LOAD(GetStringStatus, GetStringStatus_t, "fmi2GetStringStatus")
+    if (argc > 2 && !strcmp(argv[2], "--instantiate-only")) {
+        /* the Python finder's tests: one instantiation with logging on, its last message */
+        echo_log = 1;
+        fmi2Component c = Instantiate("py", fmi2CoSimulation, "{guid}", "", &callbacks, 0, 1);
+        printf("instantiated %d\n", c != NULL);
+        if (c) FreeInstance(c);
+        return 0;
+    }
     const double nan = NAN, inf = INFINITY;
     fmi2ValueReference vx = X;
     double buf[2];
