@@ -7,10 +7,15 @@ imports numpy (the floor of the toolchain), measured side by side in alternating
   user, a CI runner, a fresh container): nothing may be compiled or cached on first use.
 - ``instantiate_free_ms``: instantiate -> setup -> enter/exit initialization -> terminate ->
   free of an extracted FMU in a warm process (median).
+- ``c_host``: a fresh process of the project's C host (tests/fmu/c_host/host.c) running the
+  paper scene on the extracted FMU: from an empty environment (the status shim finds and starts
+  its Python itself), against the same host with this Python preloaded by hand (LD_PRELOAD,
+  PYTHONHOME, PYTHONPATH) and fmpy's fresh process; and instantiate -> free in the C host.
 """
 from __future__ import annotations
 
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -62,6 +67,55 @@ def instantiate_free(fmu: Path, cycles: int) -> float:
     return statistics.median(out)
 
 
+HOST_SRC = Path(__file__).resolve().parents[3] / "tests" / "fmu" / "c_host" / "host.c"
+
+
+def _wall(cmd, env) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, capture_output=True, timeout=300)
+    return time.perf_counter() - t0
+
+
+def c_host(frog: Path, repeats: int = 7, cycles: int = 50, log=print) -> dict:
+    """The C host on the extracted FMU, fresh processes, alternating: the shim's own set-up
+    (empty environment) against the set-up by hand and fmpy's fresh process; plus the cost
+    of one instantiate -> free cycle in the host ((K + 1 cycles - 1 cycle) / K)."""
+    from fmpy import extract
+
+    from ..doctor import embedded_environment
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    by_hand = embedded_environment()
+    if cc is None or by_hand is None or not HOST_SRC.is_file():
+        return {"error": "needs gcc, a shared libpython and the repository's tests/fmu/c_host"}
+    with tempfile.TemporaryDirectory(prefix="frogslider_chost_") as tmp:
+        host = Path(tmp) / "host"
+        subprocess.run([cc, "-O2", "-o", str(host), str(HOST_SRC), "-ldl", "-lpthread"],
+                       check=True, capture_output=True)
+        unz = extract(str(frog), str(Path(tmp) / "fmu"))
+        blas = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+        empty = {"PATH": "/usr/bin:/bin", "HOME": tmp, **blas}
+        hand = {**empty, **by_hand, "PYTHONNOUSERSITE": "1"}
+        scene = [str(host), unz, "--quiet"]
+        times = {"shim": [], "by_hand": [], "fmpy": []}
+        for _ in range(repeats):
+            times["shim"].append(_wall(scene, empty))
+            times["by_hand"].append(_wall(scene, hand))
+            times["fmpy"].append(_process(frog, dict(os.environ)))
+        med = {k: statistics.median(v) for k, v in times.items()}
+        cyc = {}
+        for key, env in (("shim", empty), ("by_hand", hand)):
+            one = [_wall([str(host), unz, "--quiet", "--steps", "0"], env) for _ in range(repeats)]
+            many = [_wall([str(host), unz, "--quiet", "--steps", "0", "--runs", str(cycles + 1)],
+                          env) for _ in range(repeats)]
+            cyc[key] = 1e3 * (statistics.median(many) - statistics.median(one)) / cycles
+    log(f"C host, fresh process: shim {med['shim']:.3f} s, by hand {med['by_hand']:.3f} s, "
+        f"fmpy {med['fmpy']:.3f} s; instantiate -> free {cyc['shim']:.2f} ms")
+    return {**med, "ratio": med["shim"] / med["by_hand"], "runs": times, "repeats": repeats,
+            "cycles": cycles, "instantiate_free_ms": cyc["shim"],
+            "by_hand_instantiate_free_ms": cyc["by_hand"]}
+
+
 def cold_start(frog: Path, trivial: Path, repeats: int = 5, cycles: int = 50, log=print) -> dict:
     base = dict(os.environ)
     fresh = _pair(frog, trivial, repeats, lambda home: base)
@@ -71,4 +125,11 @@ def cold_start(frog: Path, trivial: Path, repeats: int = 5, cycles: int = 50, lo
     log(f"empty home: FMU {empty['frog']:.3f} s, trivial {empty['trivial']:.3f} s")
     return {"fresh": fresh, "empty_home": empty, "repeats": repeats, "cycles": cycles,
             "instantiate_free_ms": instantiate_free(frog, cycles),
-            "trivial_instantiate_free_ms": instantiate_free(trivial, cycles)}
+            "trivial_instantiate_free_ms": instantiate_free(trivial, cycles),
+            "c_host": c_host(frog, max(repeats, 5), cycles, log=log)}
+
+
+if __name__ == "__main__":  # the C-host part alone: python -m frogslider_core.tools.bench.coldstart FMU
+    import json
+    print(json.dumps({k: v for k, v in c_host(Path(sys.argv[1])).items() if k != "runs"},
+                     indent=1))

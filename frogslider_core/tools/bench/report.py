@@ -145,6 +145,12 @@ def analyse(R: dict, cfg: Config) -> None:
                           ratio=ratio, detail=f"{cs[key]['frog']:.3g} s vs trivial "
                                               f"{cs[key]['trivial']:.3g} s (wall, medians of "
                                               f"{cs['repeats']} alternating runs)"))
+        ch = cs.get("c_host")
+        if ch and not ch.get("error"):
+            T.append(dict(name="a fresh C-host process with no set-up <= 1.1x the set-up by hand",
+                          ok=ch["ratio"] <= 1.1, ratio=ch["ratio"],
+                          detail=f"{ch['shim']:.3g} s vs {ch['by_hand']:.3g} s (wall, medians of "
+                                 f"{ch['repeats']} alternating runs)"))
         med = cs["instantiate_free_ms"]
         T.append(dict(name="instantiate -> free in a warm process <= 10 ms median (target 2 ms)",
                       ok=med <= 10.0, ratio=med, detail=f"{med:.2f} ms median of "
@@ -290,6 +296,23 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               f"| instantiate -> free, warm process (median of {cs['cycles']}) | "
               f"{cs['instantiate_free_ms']:.2f} ms | {cs['trivial_instantiate_free_ms']:.2f} ms | "
               f"{cs['instantiate_free_ms'] / cs['trivial_instantiate_free_ms']:.2f} |", ""]
+        ch = cs.get("c_host")
+        if ch and not ch.get("error"):
+            L += ["A fresh process of the project's C host (tests/fmu/c_host/host.c) running the "
+                  "same scene on the extracted FMU: from an empty environment (the status shim "
+                  "finds and starts its Python), against the same host with this Python "
+                  "preloaded by hand (LD_PRELOAD, PYTHONHOME, PYTHONPATH) and fmpy's fresh "
+                  f"process (which also extracts the FMU); medians of {ch['repeats']} "
+                  "alternating runs.", "",
+                  "| | wall | ratio to by hand |", "|---|---|---|",
+                  f"| C host, no set-up (the shim's own) | {ch['shim']:.3f} s | "
+                  f"{ch['ratio']:.2f} |",
+                  f"| C host, set up by hand | {ch['by_hand']:.3f} s | 1.00 |",
+                  f"| fmpy, fresh process | {ch['fmpy']:.3f} s | "
+                  f"{ch['fmpy'] / ch['by_hand']:.2f} |",
+                  f"| instantiate -> free in the C host (no set-up; by hand "
+                  f"{ch['by_hand_instantiate_free_ms']:.2f} ms) | "
+                  f"{ch['instantiate_free_ms']:.2f} ms | |", ""]
     ps = R.get("per_step")
     if ps:
         us = lambda k: f"{1e6 * ps[k]:.2f}"
