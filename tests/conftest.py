@@ -53,26 +53,26 @@ def pytest_collection_modifyitems(items):
             item.add_marker("slow")
 
 
+def build_fmu(tmp_path_factory, units: str, model: str) -> Path:
+    """model.fmu, built by the project's own build script into a new folder."""
+    out = tmp_path_factory.mktemp(f"fmu_{units}")
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", units, "--out",
+                    str(out)], check=True, capture_output=True)
+    fmu = out / f"{model}.fmu"
+    assert fmu.is_file()
+    return fmu
+
+
 @pytest.fixture(scope="session")
 def fmu_path(tmp_path_factory) -> Path:
     """The FMU, built once per session by the project's own build script."""
-    out = tmp_path_factory.mktemp("fmu")
-    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "tau", "--out",
-                    str(out)], check=True, capture_output=True)
-    fmu = out / "FrogSlider.fmu"
-    assert fmu.is_file()
-    return fmu
+    return build_fmu(tmp_path_factory, "tau", "FrogSlider")
 
 
 @pytest.fixture(scope="session")
 def si_fmu_path(tmp_path_factory) -> Path:
     """FrogSliderSI.fmu, built once per session by the project's own build script."""
-    out = tmp_path_factory.mktemp("si_fmu")
-    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "si", "--out",
-                    str(out)], check=True, capture_output=True)
-    fmu = out / "FrogSliderSI.fmu"
-    assert fmu.is_file()
-    return fmu
+    return build_fmu(tmp_path_factory, "si", "FrogSliderSI")
 
 
 def cache_dir() -> Path:

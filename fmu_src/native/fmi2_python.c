@@ -786,6 +786,7 @@ static BOOL CALLBACK prepare_init(PINIT_ONCE o, PVOID p, PVOID* ctx) {
 /* ========================================================================= end of platform */
 
 static int ready = 0;
+static char chosen[12288 + 64] = "";  /* what the first successful search said, for later instances */
 
 /* The shim's folder and model identifier (its file name: binaries/<platform>/<model>.so). */
 static void shim_identity(char* folder, size_t fsize, char* model, size_t msize) {
@@ -820,17 +821,23 @@ static int try_candidate(Report* r, Candidate* c, int ok, int dry) {
 }
 
 static int prepare(const char* resources, char* report, size_t report_size, int dry) {
-    char folder[PATHMAX], model[256];
+    char folder[PATHMAX], model[PATHMAX];
     shim_identity(folder, sizeof folder, model, sizeof model);
     if (report && report_size) report[0] = '\0';
     Report out = {report, report_size, 0};
     char steps_buf[12288] = "";
     Report r = {steps_buf, sizeof steps_buf, 0};
     LOCK();
-    if (!dry && (ready || python_in_process(&r))) {
-        ready = 1;
+    if (!dry && ready) {
         UNLOCK();
-        say(&out, "%s: %s", model, steps_buf[0] ? steps_buf : "Python ready");
+        say(&out, "%s: %s", model, chosen);
+        return 1;
+    }
+    if (!dry && python_in_process(&r)) {
+        ready = 1;
+        snprintf(chosen, sizeof chosen, "%s", steps_buf);
+        UNLOCK();
+        say(&out, "%s: %s", model, chosen);
         return 1;
     }
     char res[PATHMAX];
@@ -869,12 +876,16 @@ static int prepare(const char* resources, char* report, size_t report_size, int 
         found = try_candidate(&r, c, path_candidate(i, c, &req), dry);
     }
     free(c);
-    if (!dry) ready = found;
+    if (!dry && found) {
+        ready = 1;
+        snprintf(chosen, sizeof chosen, "Python for the embedded interpreter: %s", steps_buf);
+    }
     UNLOCK();
     int ok = found;
-    if (ok)
-        say(&out, "%s: %s: %s", model, dry ? "a C/C++ host would embed" :
-            "Python for the embedded interpreter", steps_buf);
+    if (ok && dry)
+        say(&out, "%s: a C/C++ host would embed: %s", model, steps_buf);
+    else if (ok)
+        say(&out, "%s: %s", model, chosen);
     else if (user_set)
         say(&out, "%s: the Python named by FROGSLIDER_PYTHON is not usable: %s. Point "
                   "FROGSLIDER_PYTHON at a python executable with a shared libpython and %s, or "
