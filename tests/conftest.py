@@ -24,7 +24,7 @@ TESTS = Path(__file__).resolve().parent
 
 # where a test lives -> its tiers (prefixes of the path relative to tests/)
 TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c_host")),
-         ("fmu/", ("fmu",)), ("tools/test_doctor.py", ("fmu",)),
+         ("fmu/", ("fmu",)), ("tools/test_doctor.py", ("fmu",)), ("docs/", ("fmu",)),
          ("tools/test_extremes.py::test_case_through_the_fmu", ("fmu",)),
          ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
 SLOW = ("test_c_host_equals_fmpy_100_runs", "test_bench_smoke_writes_the_report",
