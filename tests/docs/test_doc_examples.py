@@ -94,8 +94,9 @@ def commands(block: Block) -> list[tuple[int, list[str]]]:
 
 
 @pytest.fixture(scope="module")
-def view(tmp_path_factory):
-    """The repository root as the examples see it (see the module's docstring)."""
+def view(tmp_path_factory, fmu_path):
+    """The repository root as the examples see it (see the module's docstring): the session's
+    FrogSlider.fmu and a FrogSliderSI.fmu built here."""
     base = tmp_path_factory.mktemp("docs")
     root = base / "root"
     root.mkdir()
@@ -103,8 +104,10 @@ def view(tmp_path_factory):
         if entry.name not in ("dist", "out", ".git"):
             (root / entry.name).symlink_to(entry)
     (root / "out").mkdir()
-    r = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(root / "dist")],
-                       capture_output=True, text=True, timeout=600)
+    (root / "dist").mkdir()
+    shutil.copy(fmu_path, root / "dist" / "FrogSlider.fmu")
+    r = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "si", "--out",
+                        str(root / "dist")], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     return root
 
