@@ -3,9 +3,10 @@
 The convention (docs/development.md, "Examples that run"):
 - a ```python block is a whole program: it runs as written in a fresh process (each block on its
   own, so that any one block can be copied alone);
-- a ```bash block holds commands that run: each line (after `#` comments are dropped) starts
-  with `frogslider` or `python`, and runs without a shell, exit status 0 expected;
-- any other block (```sh, ```text, ```toml, ...) is not run.
+- a ```bash run block (the info string "bash run"; it renders as any bash block) holds commands
+  that run: each line (after `#` comments are dropped) starts with `frogslider` or `python`, and
+  runs without a shell, exit status 0 expected;
+- any other block (```bash, ```sh, ```text, ```toml, ...) is not run.
 Every example runs from a view of the repository root: a temporary folder holding a link to each
 top-level entry of the checkout, except dist/ (the FMUs this session builds from the current
 code, as the Quick start does) and out/ (empty). So the examples read the repository, use
@@ -40,14 +41,14 @@ EXTRAS = {"libcosimpy": "masters", "dask": "sweep", "distributed": "sweep"}
 TIMEOUT = 60  # s per example
 README_MAX_LINES = 250
 
-FENCE = re.compile(r"^```(\S*)\s*$")
+FENCE = re.compile(r"^```(.*?)\s*$")  # the info string: a language, then words such as "run"
 
 
 @dataclass(frozen=True)
 class Block:
     page: Path
     line: int          # line of the first code line (1-based)
-    lang: str
+    lang: str          # the fence's info string ("python", "bash run", "sh", ...)
     code: str
 
     @property
@@ -72,8 +73,8 @@ def blocks(page: Path) -> list[Block]:
 
 
 ALL = [b for p in PAGES for b in blocks(p)]
-PYTHON = [b for b in ALL if b.lang == "python"]
-BASH = [b for b in ALL if b.lang == "bash"]
+PYTHON = [b for b in ALL if b.lang.split()[:1] == ["python"]]
+BASH = [b for b in ALL if b.lang.split() == ["bash", "run"]]
 
 
 def commands(block: Block) -> list[tuple[int, list[str]]]:
@@ -164,10 +165,10 @@ def test_bash_example_runs(block, view, git_status):
     exe = {"python": sys.executable,
            "frogslider": shutil.which("frogslider", path=str(Path(sys.executable).parent))}
     cmds = commands(block)
-    assert cmds, f"{block.id}: an empty ```bash block"
+    assert cmds, f"{block.id}: an empty ```bash run block"
     for line, argv in cmds:
-        assert argv[0] in exe, (f"{block.page.name}:{line}: a ```bash line must start with "
-                                f"`frogslider` or `python` (use ```sh for other commands): "
+        assert argv[0] in exe, (f"{block.page.name}:{line}: a ```bash run line must start with "
+                                f"`frogslider` or `python` (use ```bash for other commands): "
                                 f"{shlex.join(argv)}")
         assert exe[argv[0]], "the frogslider command is not installed (pip install -e .)"
         r = subprocess.run([exe[argv[0]], *argv[1:]], cwd=view, env=environment(view),
