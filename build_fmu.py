@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -245,7 +246,22 @@ def main(argv=None):
                     help="tau: FrogSlider.fmu, si: FrogSliderSI.fmu, all: both (default)")
     ap.add_argument("--scene", type=Path, default=None,
                     help="build a lean scene FMU: the scene's parameters fixed, only its outputs")
+    ap.add_argument("--cross-check", type=Path, default=None, metavar="DIR",
+                    help="write the FMI Cross-Check tree of both FMUs into DIR (fmus/ with "
+                         "inputs, references and options; results/ of fmpy's cross-check "
+                         "driver), validated by fmpy.cross_check (docs/compliance.md)")
     args = ap.parse_args(argv)
+    if args.cross_check is not None:
+        if args.scene or args.units != "all":
+            ap.error("--cross-check builds both FMUs: no --scene or --units with it")
+        from frogslider_core.tools import cross_check
+        with tempfile.TemporaryDirectory(prefix="frogslider_xc_") as tmpd:
+            # built in a child process: building loads the FMU's code from the builder's staging
+            # folder (gone afterwards) under the build id the FMU's own instances would use
+            subprocess.run([sys.executable, __file__, "--out", tmpd], check=True)
+            fmus = {m: Path(tmpd) / f"{m}.fmu" for m in MODELS.values()}
+            print(cross_check.report(cross_check.write(args.cross_check, fmus)))
+        return
     units = ["tau"] if args.scene else (["tau", "si"] if args.units == "all" else [args.units])
     for u in units:
         if u == "si" and not (FMU_SRC / MODELS[u] / "model.py").is_file():
