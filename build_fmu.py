@@ -255,10 +255,12 @@ def main(argv=None):
         if args.scene or args.units != "all":
             ap.error("--cross-check builds both FMUs: no --scene or --units with it")
         from frogslider_core.tools import cross_check
+        cross_check.check_target(args.cross_check)
         with tempfile.TemporaryDirectory(prefix="frogslider_xc_") as tmpd:
             # built in a child process: building loads the FMU's code from the builder's staging
             # folder (gone afterwards) under the build id the FMU's own instances would use
-            subprocess.run([sys.executable, __file__, "--out", tmpd], check=True)
+            subprocess.run([sys.executable, __file__, "--out", tmpd], check=True,
+                           stdout=subprocess.DEVNULL)
             fmus = {m: Path(tmpd) / f"{m}.fmu" for m in MODELS.values()}
             print(cross_check.report(cross_check.write(args.cross_check, fmus)))
         return

@@ -63,6 +63,7 @@ class CrossCheckScene:
     stop: float
     time_unit: str
     outputs: tuple
+    feedthrough: tuple   # the outputs that depend directly on an input (ModelStructure)
     exercises: str
 
     @property
@@ -94,6 +95,7 @@ SCENES = {
                  [40, -0.6]],
          "h_T": [[0, 0], [2, 1], [25, 1], [35, 0.4], [40, 0.4]]},
         step=0.05, stop=40.0, time_unit="tau (non-dimensional time t/t*)", outputs=OUTPUTS,
+        feedthrough=("friction", "stuck"),
         exercises=(
             "The default parameters (Bi = 5, gamma = 1.87, eps1 = 800, m0 = 0.14: the paper's "
             "self-excited case). The ambient temperature h_T rises from 0 to 1 over tau 0..2 "
@@ -102,7 +104,7 @@ SCENES = {
             "m0 h_F exceeds F_static p (tau ~5.8); the friction heat raises p and the plate "
             "sticks again (tau ~9.2, ~12) as h_F ramps down to 0.3. From tau 18 h_F ramps to "
             "-1.2: the plate breaks away backwards (tau ~21.9) and, while h_T falls from 1 to "
-            "0.4 (tau 25..35), runs a stick-slip cycle in reverse; h_F eases to -0.6 at the "
+            "0.4 (tau 25..35), runs stick-slip cycles in reverse; h_F eases to -0.6 at the "
             "end.")),
     "FrogSliderSI": CrossCheckScene(
         "FrogSliderSI",
@@ -110,6 +112,7 @@ SCENES = {
                [612, -1.1e5], [678, -5.6e4]],
          "T_amb": [[0, 293.15], [34, 298.15], [425, 298.15], [595, 295.15], [678, 295.15]]},
         step=_SI_STEP, stop=678.0, time_unit="s", outputs=OUTPUTS_SI,
+        feedthrough=("F_friction", "stuck"),
         exercises=(
             "The default plate (steel, 2 cm thick, 10 cm x 10 cm, 1.57 kg: t* = 16.95 s, "
             "eps1 = 1.2e10, a light plate whose slips are friction flashes of ~0.1 ms). The "
@@ -320,8 +323,8 @@ tolerance RelTol = {REL_TOL:g}, driven as the cross-check importers (fmpy's
 _in.csv interpolated linearly at t_k, then fmi2DoStep(t_k, StepSize), then the outputs of row
 k+1 are read before the next inputs are set. The FMU holds its inputs constant over a step
 (zero-order hold), so the ramps act as staircases sampled at the communication points; the
-direct-feedthrough outputs `friction` and `stuck` of a row are those of the input of the step
-that ended there. An importer that interpolates inputs within a step, or sets the next inputs
+direct-feedthrough outputs {" and ".join(f"`{n}`" for n in scene.feedthrough)} of a row are those of the input of the
+step that ended there. An importer that interpolates inputs within a step, or sets the next inputs
 before reading the outputs, solves a slightly different problem (the difference is of the order
 of StepSize times the ramps' slopes).
 
@@ -331,7 +334,7 @@ same sampled inputs, max |difference| / range of the output over the run (for `s
 that differ), measured when this file was written:
 - core at the reference's tolerance {REL_TOL:g} (the FMU path: packing, FMI calls, CSV):
   {_fmt(m["same_tol"])};
-- core at the tighter tolerance {CHECK_TOL:g} (the reference's accuracy):
+- core at the tighter tolerance {CHECK_TOL:g} (an estimate of the reference's error):
   {_fmt(m["check_tol"])};
 - core at the FMU's default tolerance 1e-06 (what an importer that passes no tolerance, as
   fmpy's cross-check driver, computes): {_fmt(m["default_tol"])}.
@@ -419,10 +422,20 @@ def check_result(root: Path, scene: CrossCheckScene) -> tuple[list[str], dict]:
                 "fmpy_outliers": float(validate_result(read_csv(out_csv), read_csv(ref_csv)))}
 
 
+def check_target(root: Path) -> None:
+    """The tree goes into a new (or empty) folder: an old tree's results would be validated
+    with the new."""
+    root = Path(root)
+    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        raise SystemExit(f"cross-check: {root} exists and is not an empty folder: give a new "
+                         f"one (an old tree's results would be validated with the new)")
+
+
 def write(root: Path, fmus: dict) -> dict:
     """The whole tree for ``fmus`` ({model: built .fmu}); raises SystemExit naming the problems
     if a validator reports one or an importer's result is not 'passed'."""
     root = Path(root)
+    check_target(root)
     t0 = time.perf_counter()
     models = {m: write_vendor(root, Path(f), SCENES[m]) for m, f in fmus.items()}
     t1 = time.perf_counter()

@@ -24,7 +24,8 @@ from frogslider_core.tools import cross_check as xc
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = sorted(xc.SCENES)
 # builds both FMUs, runs each at 1e-10 and the core at 1e-11 (about a minute and a half)
-pytestmark = [pytest.mark.fmu, pytest.mark.slow]
+pytestmark = [pytest.mark.fmu, pytest.mark.slow, pytest.mark.filterwarnings(
+    "ignore:Please import:DeprecationWarning")]  # fmpy.cross_check's scipy.ndimage.filters
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +63,10 @@ def test_vendor_folders_pass_fmpys_validator(tree, model):
         inputs = [v.name for v in md.modelVariables if v.causality == "input"]
         assert list(ref.dtype.names) == ["time", *outputs]
         assert list(read_csv(d / f"{model}_in.csv").dtype.names) == ["time", *inputs]
+        # the outputs the ReadMe names as direct feedthrough are the ModelStructure's
+        assert tuple(u.variable.name for u in md.outputs
+                     if any(v.name in inputs for v in u.dependencies or ())) == \
+            xc.SCENES[model].feedthrough
 
 
 @pytest.mark.parametrize("model", MODELS)

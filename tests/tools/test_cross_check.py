@@ -5,6 +5,9 @@ and validators: tests/fmu/test_cross_check_tree.py."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,3 +102,18 @@ def test_si_scene_flashes_forwards_then_backwards():
     assert x[k] > 0.1 and x[-1] < 0.0  # moves forwards (by jumps), then backwards
     assert np.all(np.diff(x[:k + 1]) >= 0) and 0 < k < x.size - 1
     assert out["P"].max() > 2 * out["P"][sc.grid.searchsorted(50.0)]  # the flashes heat
+
+
+@pytest.mark.parametrize("extra, message", [
+    ([], "exists and is not an empty folder"),
+    (["--units", "tau"], "--cross-check builds both FMUs"),
+])
+def test_cli_refuses_before_building(tmp_path, extra, message):
+    """A folder in use, or options that do not go with --cross-check: a clear error at once."""
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "x").write_text("")
+    proc = subprocess.run([sys.executable, str(Path(xc.ROOT) / "build_fmu.py"), "--cross-check",
+                           str(tmp_path / "old"), *extra], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode != 0 and message in proc.stderr
+    assert not list(tmp_path.glob("old/fmus"))
