@@ -5,8 +5,9 @@ The exporter's side, ``DIR/fmus/2.0/cs/<platform>/FrogSlider/<version>/<Model>/`
 win64 where the FMU carries win64 binaries): <Model>.fmu, <Model>_ref.opt, <Model>_in.csv,
 <Model>_ref.csv and ReadMe.md. The importer's side, ``DIR/results/2.0/cs/linux64/FMPy/<fmpy
 version>/FrogSlider/<version>/<Model>/``, is written by fmpy's own driver (``python -m
-fmpy.cross_check --simulate``), run unchanged in a subprocess; then fmpy's two validators
-(``validate_test_fmu``, ``validate_cross_check_result``) check the tree.
+fmpy.cross_check --simulate``), run in a subprocess, unchanged but for its result plot
+(``run_fmpy_driver``); then fmpy's two validators (``validate_test_fmu``,
+``validate_cross_check_result``) check the tree. docs/compliance.md has the numbers.
 
 Input semantics (read from fmpy/simulation.py and fmuCheck's fmi2_cs_sim.c): both importers set
 each input to its value at the communication point t_k (fmpy interpolates the _in.csv rows
@@ -69,7 +70,8 @@ class CrossCheckScene:
     @property
     def grid(self) -> np.ndarray:
         """The communication points as fmpy's driver makes them (simulateCS): k * step (not a
-        running sum) while short of stop (math.isclose), the last one stop itself."""
+        running sum) up to stop (math.isclose), a last shorter step to stop if it is no
+        multiple of step."""
         t = [0.0]
         while not (t[-1] > self.stop or math.isclose(t[-1], self.stop)):
             nxt = len(t) * self.step

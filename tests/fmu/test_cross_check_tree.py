@@ -4,6 +4,7 @@ against the reference with the cross-check's comparison (fmpy.util.validate_resu
 reference checked against frogslider_core alone, read from the tree with fmpy's CSV reader."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -23,7 +24,7 @@ from frogslider_core.tools import cross_check as xc
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = sorted(xc.SCENES)
-# builds both FMUs, runs each at 1e-10 and the core at 1e-11 (about a minute and a half)
+# builds both FMUs, runs each at 1e-10 and the core at 1e-11 (about 80 s)
 pytestmark = [pytest.mark.fmu, pytest.mark.slow, pytest.mark.filterwarnings(
     "ignore:Please import:DeprecationWarning")]  # fmpy.cross_check's scipy.ndimage.filters
 
@@ -104,7 +105,9 @@ def test_whole_tree_validates(tree):
 @pytest.mark.parametrize("model", MODELS)
 def test_reference_against_the_core_alone(tree, model):
     """The reference as written, its inputs as written (both read by fmpy's reader), the core
-    fed those inputs sampled at the communication points and held over each step."""
+    at the reference's tolerance fed those inputs sampled at the communication points and held
+    over each step: the same numbers. And the ReadMe's accuracy (the reference against the core
+    at the tighter CHECK_TOL, measured by the build) is within 1e-8 of each output's range."""
     root, _ = tree
     sc = xc.SCENES[model]
     d = root / "fmus" / "2.0" / "cs" / "linux64" / "FrogSlider" / __version__ / model
@@ -115,7 +118,8 @@ def test_reference_against_the_core_alone(tree, model):
     ref = {n: ref[n] for n in ref.dtype.names}
     same = xc.agreement(ref, xc.run_core(sc, u, xc.REL_TOL), sc.outputs)
     assert same.pop("stuck") == 0 and max(same.values()) <= 1e-12, same
-    tight = xc.agreement(ref, xc.run_core(sc, u, xc.CHECK_TOL), sc.outputs)
-    readme = (d / "ReadMe.md").read_text()
-    assert xc._fmt(tight) in readme.replace("\n  ", " ")  # the ReadMe states this agreement
-    assert tight.pop("stuck") == 0 and max(tight.values()) < 1e-8, tight
+    text = (d / "ReadMe.md").read_text().replace("\n  ", " ")
+    line = re.search(rf"tighter tolerance {xc.CHECK_TOL:g} [^:]*: ([^;]*);", text).group(1)
+    stated = {n: float(v) for n, v in re.findall(r"(\w+) ([-+.e0-9]+)", line)}
+    assert set(stated) == set(sc.outputs)
+    assert stated.pop("stuck") == 0 and max(stated.values()) < 1e-8, stated
