@@ -181,34 +181,42 @@ class Scene:
     def load(cls, path) -> "Scene":
         """A scene from a TOML file; errors name the file."""
         try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path}: not valid TOML: {e}") from None
-        data.setdefault("name", Path(path).stem)
-        try:
-            return cls.from_dict(data)
+            return cls.from_dict(scene_data(path))
         except (ValueError, TypeError) as e:
             raise ValueError(f"{path}: {e}") from None
 
     @classmethod
     def builtin(cls, name: str) -> "Scene":
         """A scene shipped with the package (``paper_eps400``, ``paper_eps586``, ``paper_eps800``)."""
-        files = resources.files("frogslider_core") / "scenes"
-        path = files / f"{name}.toml"
-        if not path.is_file():
-            names = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
-            raise ValueError(f"no built-in scene {name!r}; available: {names}")
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-        data.setdefault("name", name)
-        return cls.from_dict(data)
+        return cls.from_dict(scene_data(name, builtin=True))
 
     def make_slider(self, cls=FrogSlider, **options) -> FrogSlider:
         """The solver of this scene (``cls``: FrogSlider, or a reference stepper of baselines/)."""
         law = make_law(self.friction) if self.friction is not None else None
         return cls(self.params, law=law,
                    options=SolverOptions(tol=self.tol, outputs=self.outputs, **options))
+
+
+def scene_data(source, builtin: bool = False) -> dict:
+    """The raw table of a scene (what ``Scene.from_dict`` takes): a TOML file, or with
+    ``builtin`` a scene shipped with the package; ``name`` defaults to the file's stem."""
+    if builtin:
+        files = resources.files("frogslider_core") / "scenes"
+        path = files / f"{source}.toml"
+        if not path.is_file():
+            names = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+            raise ValueError(f"no built-in scene {source!r}; available: {names}")
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+        data.setdefault("name", source)
+        return data
+    try:
+        with open(source, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"not valid TOML: {e}") from None
+    data.setdefault("name", Path(source).stem)
+    return data
 
 
 @dataclass

@@ -4,8 +4,8 @@
 
 writes DIR/fig2_stationary.png, fig3_time_histories.png, stability_map.png and bifurcation.png.
 The two sweeps (eps~ against m0; the attractor against eps1) run on dask through
-``sweep.run_sweep`` and are saved as DIR/stability_map.csv and DIR/bifurcation.csv; ``--from-csv``
-redraws from those files without recomputing them (Figs. 2 and 3 take seconds and are always
+``frogslider_core.sweep.engine.run_sweep`` (the machinery of ``frogslider sweep``) and are saved
+as DIR/stability_map.csv and DIR/bifurcation.csv; ``--from-csv`` redraws from those files without recomputing them (Figs. 2 and 3 take seconds and are always
 recomputed). The defaults keep the whole run to about 1.5 minutes on 2 cores.
 """
 from __future__ import annotations
@@ -22,7 +22,8 @@ from .plotting import plt
 from ..scene import Scene, simulate
 from .stability import critical_eps
 from .stationary import stationary_roots
-from .sweep import attractor_extrema, load_csv, run_sweep, stability_rows, sweep_client
+from ..sweep.engine import load_csv, run_sweep, sweep_client
+from .attractor import attractor_extrema, stability_rows
 
 GAMMA = 1.87
 CASE4 = {"m0": 0.14, "Bi": 5.0, "gamma": GAMMA}

@@ -11,7 +11,7 @@ import sys
 from importlib import import_module
 
 # command family -> module of this package with register(subparsers)
-FAMILIES = ["simulate", "analysis", "figures", "bench", "extremes", "doctor"]
+FAMILIES = ["simulate", "analysis", "figures", "sweep", "bench", "extremes", "doctor"]
 
 
 def lazy(target: str):

@@ -9,7 +9,7 @@ def register(sub) -> None:
                        "bifurcation diagram (PNG + CSV)")
     p.add_argument("--out", default="out/figures", help="output folder (default out/figures)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask scheduler address (default: a local cluster, 2 processes)")
+                   help="dask scheduler address (default: a local cluster, a process per core)")
     p.add_argument("--from-csv", action="store_true",
                    help="redraw from OUT/stability_map.csv and OUT/bifurcation.csv")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

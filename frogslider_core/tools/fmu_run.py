@@ -60,8 +60,10 @@ def default_fmu_path() -> Path:
     return Path(__file__).resolve().parents[2] / "dist" / "FrogSlider.fmu"
 
 
-def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
-    """The scene's run through the FMU: inputs set before each doStep (zero-order hold)."""
+def simulate_fmu_scene(scene: Scene, fmu: Path | None = None,
+                       unzipdir: str | None = None) -> Result:
+    """The scene's run through the FMU: inputs set before each doStep (zero-order hold).
+    unzipdir: the FMU already extracted there (a sweep's worker extracts it once)."""
     from fmpy import read_model_description
 
     fmu = Path(fmu or default_fmu_path())
@@ -82,7 +84,8 @@ def simulate_fmu_scene(scene: Scene, fmu: Path | None = None) -> Result:
     reals = [n for n in scene.outputs if n != "stuck"]
     vr_in, vr_out = [vr["h_F"], vr["h_T"]], [vr[n] for n in reals]
     values = {n: np.empty(grid.size) for n in scene.outputs}
-    fs = FmuSlave(fmu, "frogslider", start=scene.params.to_dict(), tolerance=scene.tol)
+    fs = FmuSlave(fmu, "frogslider", unzipdir=unzipdir, start=scene.params.to_dict(),
+                  tolerance=scene.tol)
     slave = fs.s
     try:
         def record_row(k, t):

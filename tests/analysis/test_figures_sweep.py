@@ -1,4 +1,4 @@
-"""Sweeps on dask (sweep.py), the linear stability checked by simulation, and the figures."""
+"""Sweeps on dask (sweep/engine.py), the linear stability checked by simulation, and the figures."""
 import math
 
 import numpy as np
@@ -10,15 +10,15 @@ from frogslider_core.analysis.figures import (case4_threshold, plot_bifurcation,
 from frogslider_core.solver.stepper import FrogSlider
 from frogslider_core.analysis.stability import characteristic, critical_eps
 from frogslider_core.analysis.stationary import stationary_roots, stationary_state
-from frogslider_core.analysis.sweep import (attractor_extrema, load_csv, run_sweep, stationary_start,
-                                   sweep_client, write_csv)
+from frogslider_core.analysis.attractor import attractor_extrema, stationary_start
+from frogslider_core.sweep.engine import load_csv, run_sweep, sweep_client, write_csv
 
 CASE4 = dict(m0=0.14, Bi=5.0, gamma=1.87)
 
 
 @pytest.fixture(scope="module")
 def client():
-    with sweep_client() as c:  # the default: LocalCluster, 2 processes x 1 thread
+    with sweep_client() as c:  # the default: LocalCluster, a process per core x 1 thread
         yield c
 
 

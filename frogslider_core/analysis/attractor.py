@@ -1,141 +1,17 @@
-"""Parameter sweeps on dask.distributed, and the per-point computations of the figures.
-
-``run_sweep(func, points)`` evaluates ``func(**point)`` for every point on a dask.distributed
-Client: a LocalCluster of 2 worker processes with one thread each by default (every point is a
-pure-Python/numpy computation holding the GIL, so processes, not threads), ``Client(address)``
-when a scheduler address is given, or a Client passed in. Rows come back in input order as
-``{**point, **result}`` and can be written to / read from CSV.
+"""The per-point computations of the figures' sweeps (run by ``frogslider_core.sweep``).
 
 ``attractor_extrema`` (bifurcation diagram) and ``stability_rows`` (eps~ against m0) are the point
-functions used by ``frogslider figures``.
+functions ``frogslider figures`` maps over its points with ``sweep.engine.run_sweep``.
 """
 from __future__ import annotations
 
-import contextlib
-import csv
 import math
-from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 
 from ..solver.stepper import FrogSlider
 from .stability import stability_map
 from .stationary import stationary_roots
-
-
-# ------------------------------------------------------------------ generic sweep
-@contextlib.contextmanager
-def sweep_client(scheduler=None, n_workers: int = 2, threads_per_worker: int = 1):
-    """A dask.distributed Client: the one given, Client(address) for a string, or a fresh
-    LocalCluster (processes) that is shut down on exit."""
-    from distributed import Client, LocalCluster
-
-    if isinstance(scheduler, Client):
-        yield scheduler
-    elif scheduler:
-        with Client(scheduler) as client:
-            yield client
-    else:
-        with LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
-                          processes=True, dashboard_address=None) as cluster, \
-                Client(cluster) as client:
-            yield client
-
-
-def run_sweep(func: Callable[..., dict | list[dict]], points: list[dict], scheduler=None,
-              progress: bool = True, csv_path=None, desc: str | None = None) -> list[dict]:
-    """Run ``func(**point)`` for each point on dask; returns the rows in input order.
-
-    func returns a dict (one row ``{**point, **result}``) or a list of dicts (one row each, for a
-    point with several results, e.g. several stationary roots). ``func`` must be importable by the
-    workers (a module-level function of an installed package). scheduler: None (a LocalCluster
-    with processes, 2 workers x 1 thread), a scheduler address, or a ``distributed.Client``.
-    progress: a tqdm bar (stderr) advanced as points complete. csv_path: also write the rows
-    there (``write_csv``). An exception in a point is re-raised (the cluster is closed).
-    """
-    from distributed import as_completed
-    from tqdm import tqdm
-
-    points = [dict(p) for p in points]
-    with sweep_client(scheduler) as client:
-        futures = [client.submit(func, pure=False, **p) for p in points]
-        index = {f.key: k for k, f in enumerate(futures)}
-        bar = tqdm(total=len(futures), desc=desc or getattr(func, "__name__", "sweep"),
-                   disable=not progress, leave=True)
-        try:
-            for fut in as_completed(futures):
-                if fut.status == "error":
-                    try:
-                        fut.result()
-                    except Exception as exc:
-                        exc.add_note(f"in sweep point {points[index[fut.key]]!r}")
-                        raise
-                bar.update(1)
-            results = client.gather(futures)
-        except BaseException:
-            client.cancel(futures)  # a shared client must not keep computing the rest
-            raise
-        finally:
-            bar.close()
-    rows = []
-    for p, res in zip(points, results):
-        for r in (res if isinstance(res, list) else [res]):
-            rows.append({**p, **r})
-    if csv_path is not None:
-        write_csv(rows, csv_path)
-    return rows
-
-
-def _cell(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return "True" if v else "False"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    return str(v)
-
-
-def _parse(s: str):
-    if s == "":
-        return None
-    if s in ("True", "False"):
-        return s == "True"
-    try:
-        return int(s)
-    except ValueError:
-        pass
-    try:
-        return float(s)
-    except ValueError:
-        return s
-
-
-def write_csv(rows: Iterable[dict], path) -> Path:
-    """Rows to CSV; the columns are the union of the rows' keys in first-seen order, a missing or
-    None value is an empty cell, floats are written with repr (round-trip exact)."""
-    rows = list(rows)
-    cols: list[str] = []
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([_cell(r.get(c)) for c in cols])
-    return path
-
-
-def load_csv(path) -> list[dict]:
-    """Rows written by ``write_csv``: empty cells -> None, True/False -> bool, numbers -> int or
-    float, anything else stays a string."""
-    with Path(path).open(newline="") as fh:
-        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
 # --------------------------------------------------------- bifurcation diagram
