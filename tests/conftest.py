@@ -26,7 +26,8 @@ TESTS = Path(__file__).resolve().parent
 TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c_host")),
          ("fmu/", ("fmu",)), ("tools/test_doctor.py", ("fmu",)),
          ("tools/test_extremes.py::test_case_through_the_fmu", ("fmu",)),
-         ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
+         ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",)),
+         ("sweep/test_sweep.py::test_sweep_through_the_fmu", ("fmu",))]
 SLOW = ("test_c_host_equals_fmpy_100_runs", "test_bench_smoke_writes_the_report",
         "test_fmi_call_sequences_fuzz", "test_shim_contract_win64_under_wine")
 SLOW_CASES = ("test_every_platform_steps_like_the_solver[win64]",)  # wine starts slowly

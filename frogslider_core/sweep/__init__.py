@@ -20,7 +20,7 @@ from pathlib import Path
 from .design import Design
 from .engine import map_points, sweep_client, write_csv
 
-__all__ = ["Design", "run", "load_design"]
+__all__ = ["Design", "run", "load_design", "table"]
 
 
 def load_design(design) -> Design:
@@ -43,6 +43,14 @@ def _fmu_bytes(fmu) -> bytes:
     return path.read_bytes()
 
 
+def table(design: Design, results: list[dict]) -> tuple[list[dict], list[str]]:
+    """The CSV's rows and columns: the varied values, each metric, ``error``; design order."""
+    cols = [*design.varied, *design.metrics, "error"]
+    rows = [{**p, **{m: r.get(m) for m in design.metrics}, "error": r.get("error", "")}
+            for p, r in zip(design.points, results)]
+    return rows, cols
+
+
 def run(design, client=None, fmu=None, out=None, resume: bool = False, progress: bool = False,
         n_workers: int | None = None):
     """Run a sweep; returns a pandas DataFrame (design order; ``df.attrs``: computed, reused).
@@ -63,8 +71,7 @@ def run(design, client=None, fmu=None, out=None, resume: bool = False, progress:
     if resume and out is None:
         raise ValueError("resume needs an output folder (out)")
     blob = _fmu_bytes(fmu) if fmu is not None else None
-    spec = {"scene": d.scene, "fixed": d.fixed, "window": list(d.window), "metrics": d.metrics,
-            "si": d.si, "fmu_sha": hashlib.sha256(blob).hexdigest() if blob else None}
+    spec = d.spec(hashlib.sha256(blob).hexdigest() if blob else None)
     keys = [point_key(spec, p) for p in d.points]
     journal = Journal(Path(out) / f"{d.name}.points.jsonl", resume) if out is not None else None
     done = {}
@@ -80,9 +87,7 @@ def run(design, client=None, fmu=None, out=None, resume: bool = False, progress:
     finally:
         if journal is not None:
             journal.close()
-    cols = [*d.varied, *d.metrics, "error"]
-    rows = [{**p, **{m: r.get(m) for m in d.metrics}, "error": r.get("error", "")}
-            for p, r in zip(d.points, results)]
+    rows, cols = table(d, results)
     df = pd.DataFrame(rows, columns=cols)
     for m in d.metrics:  # an all-empty metric column is NaN, not None objects
         df[m] = pd.to_numeric(df[m])

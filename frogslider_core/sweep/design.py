@@ -112,6 +112,12 @@ class Design:
     def make_scene(self, point: dict) -> Scene:
         return Scene.from_dict(self.scene_table(point))
 
+    def spec(self, fmu_sha: str | None = None) -> dict:
+        """What every point's computation (``point.evaluate``) needs besides the point; fmu_sha:
+        the sha256 of the FMU's bytes for FMU points."""
+        return {"scene": self.scene, "fixed": self.fixed, "window": list(self.window),
+                "metrics": self.metrics, "si": self.si, "fmu_sha": fmu_sha}
+
 
 def point_scene_table(scene: dict, values: dict, t_end: float) -> dict:
     """``scene`` with ``values`` (parameters, input levels, tol) put in and t_end (SI: t_end_s)
