@@ -19,6 +19,8 @@ def register(sub) -> None:
     p.add_argument("--out", default="out/sweeps", help="output folder (default out/sweeps)")
     p.add_argument("--resume", action="store_true",
                    help="reuse the points already finished in OUT (OUT/<name>.points.jsonl)")
+    p.add_argument("--chunk", type=int, default=None, metavar="N",
+                   help="points per dask task (default: from the number of points and workers)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=lazy(".sweep:run_cli"))
 
@@ -35,7 +37,8 @@ def run_cli(args) -> int:
     design = load_design(args.design)
     t0 = time.perf_counter()
     df = run(design, client=args.scheduler, fmu=None if args.fmu is None else (args.fmu or True),
-             out=args.out, resume=args.resume, progress=not args.quiet, n_workers=args.workers)
+             out=args.out, resume=args.resume, progress=not args.quiet, n_workers=args.workers,
+             chunk=args.chunk)
     out = Path(args.out)
     n_err = int((df["error"] != "").sum())
     print(f"{design.name}: {len(df)} points ({df.attrs['computed']} computed, "

@@ -52,14 +52,15 @@ def table(design: Design, results: list[dict]) -> tuple[list[dict], list[str]]:
 
 
 def run(design, client=None, fmu=None, out=None, resume: bool = False, progress: bool = False,
-        n_workers: int | None = None):
+        n_workers: int | None = None, chunk: int | None = None):
     """Run a sweep; returns a pandas DataFrame (design order; ``df.attrs``: computed, reused).
 
     design: a Design, a design file or a dict. client: a ``distributed.Client``, a scheduler
     address, or None for a LocalCluster of ``n_workers`` processes (default one per core) x 1
     thread. fmu: None (the core), an FMU file, or True (dist/FrogSlider.fmu): each point through
     the FMU under fmpy. out: a folder for <name>.csv, <name>.png and the resume journal.
-    resume: reuse the points already in out's journal (needs ``out``).
+    resume: reuse the points already in out's journal (needs ``out``). chunk: points per dask
+    task (default: ``engine.auto_chunk``; the results do not depend on it).
     """
     import pandas as pd
 
@@ -83,6 +84,7 @@ def run(design, client=None, fmu=None, out=None, resume: bool = False, progress:
             args = [{"spec": spec, "point": p, "fmu": fmu_arg} for p in d.points]
             results = map_points(
                 evaluate, args, c, progress=progress, desc=d.name, errors="row", done=done,
+                chunk=chunk,
                 on_result=(lambda k, r: journal.add(keys[k], r)) if journal else None)
     finally:
         if journal is not None:

@@ -48,17 +48,40 @@ def one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
+def _chunk(func: Callable, points: list[dict]) -> list:
+    """A task: ``func(**p)`` for the points of one chunk, in order."""
+    out = []
+    for p in points:
+        try:
+            out.append(func(**p))
+        except Exception as exc:
+            exc.add_note(f"in sweep point {p!r}")
+            raise
+    return out
+
+
+def auto_chunk(n_points: int, n_workers: int) -> int:
+    """Points per task: a task costs the scheduler a few ms (3-8 ms measured on 2 loaded cores,
+    docs/sweeps.md), as much as a short point, so short-point sweeps group points; at least 8
+    tasks per worker keep the load balanced, and at most 32 points per task keep the progress
+    and the journal fine-grained (and what a lost worker's rerun costs small)."""
+    return max(1, min(32, n_points // (8 * max(1, n_workers))))
+
+
 def map_points(func: Callable, points: list[dict], client, *, progress: bool = True,
                desc: str | None = None, errors: str = "raise", done: dict | None = None,
-               on_result: Callable[[int, object], None] | None = None) -> list:
+               on_result: Callable[[int, object], None] | None = None,
+               chunk: int | None = None) -> list:
     """``[func(**p) for p in points]`` computed on ``client``'s workers, in the points' order.
 
     done: {index: result} already known (a resumed sweep): those points are not submitted.
     on_result(index, result): called on the client as each point's result arrives (the resume
     journal). errors: "raise" re-raises a point's exception (with the point in a note; the other
-    points are cancelled); "row" makes it the result ``{"error": "Type: message"}`` and goes on
-    (e.g. a point whose worker died more often than the scheduler allows). ``func`` must be
-    importable by the workers (a module-level function of an installed package).
+    points are cancelled); "row" makes it the result ``{"error": "Type: message"}`` for every
+    point of its task and goes on (e.g. a task whose worker died more often than the scheduler
+    allows). chunk: points per task (default ``auto_chunk``; consecutive points of the ones
+    left to do). ``func`` must be importable by the workers (a module-level function of an
+    installed package).
     """
     from distributed import as_completed
     from tqdm import tqdm
@@ -70,25 +93,31 @@ def map_points(func: Callable, points: list[dict], client, *, progress: bool = T
     for k, r in done.items():
         results[k] = r
     todo = [k for k in range(len(points)) if k not in done]
-    futures = [client.submit(func, pure=False, **points[k]) for k in todo]
-    index = {f.key: k for k, f in zip(todo, futures)}
+    if chunk is None:
+        chunk = auto_chunk(len(todo), sum(client.nthreads().values()))
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk!r}")
+    groups = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+    futures = [client.submit(_chunk, func, [points[k] for k in g], pure=False) for g in groups]
+    index = {f.key: g for g, f in zip(groups, futures)}
     bar = tqdm(total=len(points), initial=len(points) - len(todo),
                desc=desc or getattr(func, "__name__", "sweep"), disable=not progress, leave=True)
     try:
         for fut in as_completed(futures):
-            k = index[fut.key]
+            group = index[fut.key]
             if fut.status == "error":
                 exc = fut.exception()
                 if errors == "raise":
-                    exc.add_note(f"in sweep point {points[k]!r}")
                     raise exc
-                results[k] = {"error": one_line(exc)}
+                for k in group:
+                    results[k] = {"error": one_line(exc)}
             else:
-                results[k] = fut.result()
-                if on_result is not None:
-                    on_result(k, results[k])
+                for k, r in zip(group, fut.result()):
+                    results[k] = r
+                    if on_result is not None:
+                        on_result(k, r)
             fut.release()  # a 10 000-point sweep must not keep every result on the cluster
-            bar.update(1)
+            bar.update(len(group))
     except BaseException:
         client.cancel(futures)  # a shared client must not keep computing the rest
         raise
@@ -109,7 +138,8 @@ def run_sweep(func: Callable[..., dict | list[dict]], points: list[dict], schedu
     """
     points = [dict(p) for p in points]
     with sweep_client(scheduler) as client:
-        results = map_points(func, points, client, progress=progress,
+        # a figure's point takes seconds, and unevenly: one point per task
+        results = map_points(func, points, client, progress=progress, chunk=1,
                              desc=desc or getattr(func, "__name__", "sweep"))
     rows = []
     for p, res in zip(points, results):
