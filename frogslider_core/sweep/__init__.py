@@ -40,6 +40,11 @@ def _fmu_bytes(fmu) -> bytes:
         raise FileNotFoundError(f"{path} not found: build it with `python build_fmu.py`")
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{path}: not an FMU (not a zip archive)")
+    from fmpy import read_model_description
+    names = {v.name for v in read_model_description(str(path)).modelVariables}
+    if not {"h_F", "h_T", "eps1"} <= names:
+        raise ValueError(f"{path}: a sweep runs the tau FMU (FrogSlider.fmu, inputs h_F, h_T); "
+                         f"an SI scene is mapped to it (SPEC §10)")
     return path.read_bytes()
 
 

@@ -129,3 +129,32 @@ def test_si_scene_sweep_in_si_units(tmp_path):
     with pytest.raises(ValueError, match="unknown name"):
         Design.from_dict({"scene": "si.toml", "window": [0.0, 1.0], "metrics": ["max:v"],
                           "vary": {"eps1": [1.0]}}, base=tmp_path)
+
+
+def test_the_designs_of_docs_sweeps_md_load():
+    import re
+    import tomllib
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", text, re.S)
+    assert len(blocks) == 2
+    grid, sobol = (Design.from_dict(tomllib.loads(b)) for b in blocks)
+    assert len(grid.points) == 9 and grid.fixed == {"h_T": 1.0}
+    assert grid.grid["Bi"] == pytest.approx([5.0, 10.0, 20.0], rel=1e-15)
+    assert len(sobol.points) == 64 and sobol.varied == ["eps1", "Bi"]
+
+
+def test_cli_bad_design_and_wrong_fmu(tmp_path, capsys):
+    from frogslider_core import cli
+    assert cli.main(["sweep", str(tmp_path / "none.toml")]) == 2
+    assert "none.toml" in capsys.readouterr().err
+    (tmp_path / "d.toml").write_text('scene = "paper_eps800"\nwindow = [0.0, 1.0]\n'
+                                     'metrics = ["max:zdot"]\n[vary]\nBI = [1.0]\n')
+    assert cli.main(["sweep", str(tmp_path / "d.toml")]) == 2
+    assert "unknown name(s) ['BI']" in capsys.readouterr().err
+    (tmp_path / "d.toml").write_text('scene = "paper_eps800"\nwindow = [0.0, 1.0]\n'
+                                     'metrics = ["max:zdot"]\n[vary]\nBi = [1.0]\n')
+    (tmp_path / "x.fmu").write_text("not a zip")
+    assert cli.main(["sweep", str(tmp_path / "d.toml"), "--fmu", str(tmp_path / "x.fmu"),
+                     "--out", str(tmp_path / "o")]) == 2
+    assert "not an FMU" in capsys.readouterr().err
