@@ -35,12 +35,25 @@ def _noop(k: int) -> int:
     return k
 
 
-def _best(fn, repeat: int) -> float:
+def _cpu(client=None) -> float:
+    """CPU seconds of this process (with a LocalCluster's scheduler) and of the workers."""
+    t = time.process_time()
+    if client is not None:
+        t += sum(client.run(time.process_time).values())
+    return t
+
+
+def _best(fn, repeat: int, client=None, cpu: dict | None = None) -> float:
+    """The best wall time of ``repeat`` runs; ``cpu[...]``: the CPU seconds of that run."""
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = _cpu(client), time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        t, c = time.perf_counter() - t0, _cpu(client) - c0
+        if t < best:
+            best = t
+            if cpu is not None:
+                cpu["last"] = c
     return best
 
 
@@ -65,26 +78,30 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--fmu", default=None, help="also time FMU points (an FMU file)")
     args = ap.parse_args(argv)
+    import logging
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)  # closing clusters is noisy
     d = bench_design(args.points)
     n = len(d.points)
     spec = d.spec()
-    rows = []  # (what, seconds for n points, load)
+    rows = []  # (what, seconds for n points, CPU seconds, load)
+    cpu: dict = {}
 
-    t_loop = _best(lambda: [evaluate(spec, p) for p in d.points], args.repeat)
-    rows.append(("plain loop, this process (core)", t_loop, _load()))
+    [evaluate(spec, p) for p in d.points[:2]]  # warm
+    t_loop = _best(lambda: [evaluate(spec, p) for p in d.points], args.repeat, cpu=cpu)
+    rows.append(("plain loop, this process (core)", t_loop, cpu["last"], _load()))
     t_workers, t_single = {}, {}
     for w in (1, 2):
         t0 = time.perf_counter()
         with sweep_client(n_workers=w) as c:
             start = time.perf_counter() - t0
-            c.run(lambda: __import__("frogslider_core.sweep.point"))  # imports warm on workers
+            run(d, client=c, chunk=1)  # warm: imports and the C stepper loaded on every worker
             k = auto_chunk(n, w)
-            t_single[w] = _best(lambda: run(d, client=c, chunk=1), args.repeat)
+            t_single[w] = _best(lambda: run(d, client=c, chunk=1), args.repeat, c, cpu)
             rows.append((f"LocalCluster {w} worker(s) x 1 thread, 1 point/task (core)",
-                         t_single[w], _load()))
-            t_workers[w] = _best(lambda: run(d, client=c), args.repeat)
+                         t_single[w], cpu["last"], _load()))
+            t_workers[w] = _best(lambda: run(d, client=c), args.repeat, c, cpu)
             rows.append((f"LocalCluster {w} worker(s) x 1 thread, {k} points/task (core; "
-                         f"cluster start {start:.1f} s)", t_workers[w], _load()))
+                         f"cluster start {start:.1f} s)", t_workers[w], cpu["last"], _load()))
             if w == 2:
                 n_noop = 1000
                 t_noop = _best(lambda: map_points(_noop, [{"k": k} for k in range(n_noop)], c,
@@ -95,14 +112,15 @@ def main(argv=None) -> int:
         blob = Path(args.fmu).read_bytes()
         fspec = d.spec(hashlib.sha256(blob).hexdigest())
         evaluate(fspec, d.points[0], blob)  # extract once, as a worker does
-        t_fmu["loop"] = _best(lambda: [evaluate(fspec, p, blob) for p in d.points], args.repeat)
-        rows.append(("plain loop, this process (FMU under fmpy)", t_fmu["loop"], _load()))
+        t_fmu["loop"] = _best(lambda: [evaluate(fspec, p, blob) for p in d.points], args.repeat,
+                              cpu=cpu)
+        rows.append(("plain loop, this process (FMU under fmpy)", t_fmu["loop"], cpu["last"],
+                     _load()))
         with sweep_client(n_workers=2) as c:
-            c.run(lambda: __import__("frogslider_core.sweep.point"))
-            run(d, client=c, fmu=args.fmu)
-            t_fmu[2] = _best(lambda: run(d, client=c, fmu=args.fmu), args.repeat)
-            rows.append(("LocalCluster 2 workers (FMU, one extraction per worker)", t_fmu[2],
-                         _load()))
+            run(d, client=c, fmu=args.fmu)  # warm: every worker has extracted the FMU
+            t_fmu[2] = _best(lambda: run(d, client=c, fmu=args.fmu), args.repeat, c, cpu)
+            rows.append(("LocalCluster 2 workers x 1 thread (FMU, one extraction per worker)",
+                         t_fmu[2], cpu["last"], _load()))
         k = min(4, n)
         t0 = time.perf_counter()
         for p in d.points[:k]:
@@ -110,14 +128,15 @@ def main(argv=None) -> int:
                             str(Path(args.fmu).resolve())], check=True)
         t_sub = (time.perf_counter() - t0) * n / k
         rows.append((f"a fresh process per point (FMU; {k} points, scaled to {n})", t_sub,
-                     _load()))
+                     float("nan"), _load()))
 
     print(f"sweep benchmark: {n} points (paper_eps800 scene, window [1, 20], eps1 x Bi), "
           f"{os.cpu_count()} cores, best of {args.repeat}\n")
-    print("| configuration | time [s] | points/s | ms/point | load avg (1 min) |")
-    print("|---|---:|---:|---:|---:|")
-    for what, t, load in rows:
-        print(f"| {what} | {t:.2f} | {n / t:.1f} | {1e3 * t / n:.1f} | {load} |")
+    print("| configuration | wall [s] | points/s | ms/point | CPU ms/point | load avg (1 min) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for what, t, c, load in rows:
+        print(f"| {what} | {t:.2f} | {n / t:.1f} | {1e3 * t / n:.1f} | {1e3 * c / n:.1f} | "
+              f"{load} |")
     speedup = t_workers[1] / t_workers[2]
     over = (t_workers[1] - t_loop) / n
     over1 = (t_single[1] - t_loop) / n
