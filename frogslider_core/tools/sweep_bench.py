@@ -94,7 +94,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         with sweep_client(n_workers=w) as c:
             start = time.perf_counter() - t0
-            run(d, client=c, chunk=1)  # warm: imports and the C stepper loaded on every worker
+            run(d, client=c)  # warm: imports and the C stepper loaded on every worker
             k = auto_chunk(n, w)
             t_single[w] = _best(lambda: run(d, client=c, chunk=1), args.repeat, c, cpu)
             rows.append((f"LocalCluster {w} worker(s) x 1 thread, 1 point/task (core)",
