@@ -25,8 +25,9 @@ DASK = Path(sys.executable).with_name("dask")
 METRICS = ["max:zdot", "min:zdot", "mean:p", "final:theta", "stuck_fraction", "events", "period"]
 
 
-def design_dict(name="eps", t1=40.0, **extra):
-    """3 x 4 points, one of each row invalid (Bi = -1); ~0.2 s a point."""
+def design_dict(name="eps", t1=400.0, **extra):
+    """3 x 4 points, one of each row invalid (Bi = -1); ~0.1 s a point on the core (long enough
+    to kill a sweep half-way on a fast machine), ~1 s through the FMU."""
     return {"name": name, "scene": "paper_eps800", "window": [5.0, t1], "metrics": METRICS,
             "vary": {"eps1": [400.0, 800.0, 1000.0], "Bi": [5.0, 20.0, -1.0, 2.0]}, **extra}
 
