@@ -135,14 +135,15 @@ def main(argv=None) -> int:
     print("| configuration | wall [s] | points/s | ms/point | CPU ms/point | load avg (1 min) |")
     print("|---|---:|---:|---:|---:|---:|")
     for what, t, c, load in rows:
-        print(f"| {what} | {t:.2f} | {n / t:.1f} | {1e3 * t / n:.1f} | {1e3 * c / n:.1f} | "
-              f"{load} |")
+        cpu_cell = "-" if c != c else f"{1e3 * c / n:.1f}"  # NaN: not measured
+        print(f"| {what} | {t:.2f} | {n / t:.1f} | {1e3 * t / n:.1f} | {cpu_cell} | {load} |")
     speedup = t_workers[1] / t_workers[2]
     over = (t_workers[1] - t_loop) / n
     over1 = (t_single[1] - t_loop) / n
     per_task = t_noop / n_noop
     t_point = t_loop / n
-    print(f"\n2 workers / 1 worker: {speedup:.2f}x (1 point/task: "
+    print("\n```text")
+    print(f"2 workers / 1 worker: {speedup:.2f}x (1 point/task: "
           f"{t_single[1] / t_single[2]:.2f}x)")
     print(f"overhead per point against the plain loop, 1 worker: {1e3 * over:.2f} ms "
           f"({100 * over / t_point:.0f} % of a {1e3 * t_point:.1f} ms point); 1 point/task: "
@@ -159,7 +160,8 @@ def main(argv=None) -> int:
     if args.fmu:
         print(f"FMU point / core point (plain loops): {t_fmu['loop'] / t_loop:.2f}x; "
               f"a fresh process per FMU point: {1e3 * t_sub / n:.0f} ms/point against "
-              f"{1e3 * t_fmu['loop'] / n:.0f} ms in a worker")
+              f"{1e3 * t_fmu['loop'] / n:.0f} ms in a long-lived process (the loop)")
+    print("```")
     return 0
 
 
