@@ -56,6 +56,18 @@ def table(design: Design, results: list[dict]) -> tuple[list[dict], list[str]]:
     return rows, cols
 
 
+def _compute(d, spec, blob, keys, client, n_workers, chunk, progress, done, journal) -> list:
+    """The points not in ``done`` on the cluster (the FMU's bytes sent once to every worker),
+    each appended to the journal as it arrives; all results in design order."""
+    from .point import evaluate
+    with sweep_client(client, n_workers=n_workers) as c:
+        fmu_arg = c.scatter(blob, broadcast=True) if blob is not None else None
+        args = [{"spec": spec, "point": p, "fmu": fmu_arg} for p in d.points]
+        return map_points(evaluate, args, c, progress=progress, desc=d.name, errors="row",
+                          done=done, chunk=chunk,
+                          on_result=(lambda k, r: journal.add(keys[k], r)) if journal else None)
+
+
 def run(design, client=None, fmu=None, out=None, resume: bool = False, progress: bool = False,
         n_workers: int | None = None, chunk: int | None = None):
     """Run a sweep; returns a pandas DataFrame (design order; ``df.attrs``: computed, reused).
@@ -71,7 +83,6 @@ def run(design, client=None, fmu=None, out=None, resume: bool = False, progress:
 
     from .journal import Journal, point_key
     from .plot import plot_sweep
-    from .point import evaluate
 
     d = load_design(design)
     if resume and out is None:
@@ -84,13 +95,11 @@ def run(design, client=None, fmu=None, out=None, resume: bool = False, progress:
     if journal is not None:
         done = {k: journal.rows[key] for k, key in enumerate(keys) if key in journal.rows}
     try:
-        with sweep_client(client, n_workers=n_workers) as c:
-            fmu_arg = c.scatter(blob, broadcast=True) if blob is not None else None
-            args = [{"spec": spec, "point": p, "fmu": fmu_arg} for p in d.points]
-            results = map_points(
-                evaluate, args, c, progress=progress, desc=d.name, errors="row", done=done,
-                chunk=chunk,
-                on_result=(lambda k, r: journal.add(keys[k], r)) if journal else None)
+        if len(done) == len(d.points):  # all reused: no cluster to start
+            results = [done[k] for k in range(len(d.points))]
+        else:
+            results = _compute(d, spec, blob, keys, client, n_workers, chunk, progress, done,
+                               journal)
     finally:
         if journal is not None:
             journal.close()
