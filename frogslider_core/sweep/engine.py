@@ -37,8 +37,10 @@ def sweep_client(scheduler=None, n_workers: int | None = None, threads_per_worke
             yield client
     else:
         n = n_workers or os.cpu_count() or 1
+        # the scheduler's HTTP server on a free local port: the default 8787 may be taken
+        # (another cluster), which only costs a warning, but users read warnings as errors
         with LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+                          dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
             yield client
 
 

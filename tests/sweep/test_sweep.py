@@ -48,6 +48,8 @@ def _stop(procs):
         try:
             p.wait(timeout=15)
         except subprocess.TimeoutExpired:
+            print(f"{' '.join(map(str, p.args[1:]))}: no exit 15 s after SIGTERM, killed",
+                  file=sys.stderr)
             os.kill(p.pid, signal.SIGKILL)
             p.wait(timeout=15)
 
