@@ -61,6 +61,32 @@ def _load() -> str:
     return "%.1f" % os.getloadavg()[0]
 
 
+LOOP = """
+import sys, time
+from frogslider_core.tools.sweep_bench import bench_design
+from frogslider_core.sweep.point import evaluate
+d = bench_design(int(sys.argv[1]))
+spec = d.spec()
+[evaluate(spec, p) for p in d.points[:2]]
+t0 = time.perf_counter()
+[evaluate(spec, p) for p in d.points]
+print(time.perf_counter() - t0)
+"""
+
+
+def machine_parallelism(n: int) -> tuple[float, float]:
+    """The plain loop in one process alone, then in two processes at once: (t1, 2 t1 / t2),
+    the speedup two independent processes get on this machine now (2 on two idle cores; other
+    users' processes lower it). The cluster's speedup is to be read against it."""
+    def loops(k):
+        ps = [subprocess.Popen([sys.executable, "-c", LOOP, str(n)], stdout=subprocess.PIPE,
+                               text=True) for _ in range(k)]
+        return [float(p.communicate()[0]) for p in ps]
+    t1 = loops(1)[0]
+    t2 = max(loops(2))
+    return t1, 2.0 * t1 / t2
+
+
 ONE_POINT = """
 import sys, time, hashlib, json
 from pathlib import Path
@@ -89,6 +115,7 @@ def main(argv=None) -> int:
     [evaluate(spec, p) for p in d.points[:2]]  # warm
     t_loop = _best(lambda: [evaluate(spec, p) for p in d.points], args.repeat, cpu=cpu)
     rows.append(("plain loop, this process (core)", t_loop, cpu["last"], _load()))
+    par = [machine_parallelism(args.points)]  # before the cluster rows, and after them
     t_workers, t_single = {}, {}
     for w in (1, 2):
         t0 = time.perf_counter()
@@ -106,6 +133,7 @@ def main(argv=None) -> int:
                 n_noop = 1000
                 t_noop = _best(lambda: map_points(_noop, [{"k": k} for k in range(n_noop)], c,
                                                   progress=False, chunk=1), 1)
+    par.append(machine_parallelism(args.points))
     t_fmu = {}
     if args.fmu:
         import json
@@ -143,6 +171,9 @@ def main(argv=None) -> int:
     per_task = t_noop / n_noop
     t_point = t_loop / n
     print("\n```text")
+    print("two independent plain loops at once (2 processes) against one: "
+          + " and ".join(f"{p:.2f}x" for _, p in par)
+          + " (before and after the cluster rows: the parallelism the machine offers)")
     print(f"2 workers / 1 worker: {speedup:.2f}x (1 point/task: "
           f"{t_single[1] / t_single[2]:.2f}x)")
     print(f"overhead per point against the plain loop, 1 worker: {1e3 * over:.2f} ms "
