@@ -6,9 +6,12 @@ boundary flux input), theta = sum_m a_m(tau) cos(mu_m x) with mu_m tan mu_m = Bi
     a_m' = -mu_m^2 a_m + c_m g,      c_m = cos(mu_m) / N_m,   N_m = (1 + sin(2 mu_m)/(2 mu_m)) / 2.
 
 Each mode is a first-order linear ODE, integrated exactly over a step by the phi-functions below,
-so the convolutions (11), (13) cost O(M) per step instead of O(N^2). The truncated tail
+so the convolutions (11), (13) cost O(M) per step instead of O(N^2). For p the truncated tail
 m > M is taken quasi-statically: a_m ~ c_m g / mu_m^2, whose sum is known in closed form because the
-static response to a unit flux is the uniform 1/Bi (SPEC §5 with nu = 0).
+static response to a unit flux is the uniform 1/Bi (SPEC §5 with nu = 0). For theta(1) and theta(0),
+whose tails converge slowly in M, and for p after a jump of the flux, the tail's dynamics are kept
+too: a few exponential states appended to the modes (``thermal_tail``, docs/thermal_tail.md),
+integrated like them.
 """
 from __future__ import annotations
 
@@ -17,6 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .thermal_tail import build_tail
+
 
 
 def eigenvalues(Bi: float, n_modes: int) -> np.ndarray:
@@ -50,32 +56,36 @@ def eigenvalues(Bi: float, n_modes: int) -> np.ndarray:
 
 
 def modes_for_tolerance(tol: float, outputs=("theta",)) -> int:
-    """Number of modes whose quasi-static tail error is below ``tol`` for the outputs wanted.
+    """Number of modes whose quasi-static p tail error is below ``tol``.
 
-    A tail mode lags its quasi-static value by ~ c_m g'/mu_m^4, and the outputs weigh the modes
-    differently: theta(1) by cos(mu_m) (total weight ~ 2/mu^2, tail error ~ 2 g'/(3 pi^4 M^3)),
-    theta(0) by 1 (alternating, ~ 2Bi/mu^3: ~ M^-4), p by sin(mu_m)/mu_m (~ 2Bi/mu^4: ~ M^-5);
-    zdot, z and friction see the modes only through p. The constants are fitted to the paper's
-    stick-slip scene (|g'| up to ~1e3; measured: zdot 9.6e-7 with 12 modes, theta(0) 8.4e-7 with
-    24) with a factor 2 of margin. For theta(1) a floor of 96 keeps the transient that follows
-    a jump of h_T (it decays like exp(-(M pi)^2 s)) below 1e-9 one communication step of 1e-4 later.
+    A tail mode lags its quasi-static value by ~ c_m g'/mu_m^4; p weighs the modes by
+    sin(mu_m)/mu_m (~ 2Bi/mu^4: the tail error ~ M^-5); zdot, z and friction see the modes only
+    through p. The constant is fitted to the paper's stick-slip scene (|g'| up to ~1e3; measured:
+    zdot 9.6e-7 with 12 modes, 3.4e-5 with 6) with a factor 2 of margin. theta(1) and theta(0)
+    need no more: their slowly converging tails are carried by the tail states (``tail_tol``).
     """
-    need = []
-    if "theta" in outputs:
-        need.append(max(96, math.ceil((7.0 / tol) ** (1.0 / 3.0))))
-    if "theta_center" in outputs:
-        need.append(max(16, math.ceil(24.0 * (1.7e-6 / tol) ** 0.25)))
-    need.append(max(12, math.ceil(12.0 * (2e-6 / tol) ** 0.2)))  # p, and all that depends on it
-    return int(min(20000, max(need)))
+    del outputs  # the same count for every output set (the tail states serve theta)
+    return int(min(20000, max(4, math.ceil(12.0 * (2e-6 / tol) ** 0.2))))
+
+
+def tail_tol(tol: float, outputs) -> float | None:
+    """The tolerance the tail states are fitted to: tol if theta(1) or theta(0) is wanted, else
+    None (no tail states: p keeps its quasi-static tail)."""
+    return float(tol) if ("theta" in outputs or "theta_center" in outputs) else None
 
 
 @dataclass(frozen=True)
 class ThermalModes:
-    """Modal data for a given Bi and mode count (paper eq. (14), SPEC §4)."""
+    """Modal data for a given Bi and mode count (paper eq. (14), SPEC §4), and the tail states.
+
+    The arrays lam .. w_center hold the n_modes modes, then the n_tail tail states
+    (``thermal_tail``: rate beta_k, c = 1, w_p, w_face, w_center the fitted weights); the stepper
+    integrates both alike. tail_p, tail_face and tail_center are then the tail's direct terms.
+    """
 
     Bi: float
-    mu: np.ndarray        # eigenvalues mu_m
-    lam: np.ndarray       # mu_m^2: decay rates
+    mu: np.ndarray        # eigenvalues mu_m (the n_modes modes)
+    lam: np.ndarray       # mu_m^2: decay rates (then the tail rates)
     c: np.ndarray         # input gain of the boundary flux g into a_m
     w_p: np.ndarray       # p = w_p . a        (mean temperature, eq. 7)
     w_face: np.ndarray    # theta(1) = w_face . a
@@ -83,16 +93,21 @@ class ThermalModes:
     tail_p: float         # quasi-static tail gains: output += tail * g
     tail_face: float
     tail_center: float
+    tail_tol: float | None = None  # the tolerance the tail states were fitted to (None: none)
+    tail_err: float = math.nan     # the fit's largest error of H_N (absolute)
 
     @classmethod
-    def build(cls, Bi: float, n_modes: int) -> "ThermalModes":
-        """The modes for (Bi, n_modes); cached (read-only arrays): a sweep or a master that
-        instantiates the FMU again and again pays the eigenvalue search once."""
-        return _build(cls, float(Bi), int(n_modes))
+    def build(cls, Bi: float, n_modes: int, tail_tol: float | None = None) -> "ThermalModes":
+        """The modes for (Bi, n_modes), with tail states fitted to ``tail_tol`` unless None;
+        cached (read-only arrays): a sweep or a master that instantiates the FMU again and again
+        pays the eigenvalue search and the fit once."""
+        return _build(cls, float(Bi), int(n_modes),
+                      None if tail_tol is None else float(tail_tol))
 
     @classmethod
-    def _compute(cls, Bi: float, n_modes: int) -> "ThermalModes":
-        mu = eigenvalues(Bi, n_modes)
+    def _compute(cls, Bi: float, n_modes: int, tail_tol: float | None = None) -> "ThermalModes":
+        mu_all = eigenvalues(Bi, n_modes)
+        mu = mu_all
         lam = mu * mu
         norm = 0.5 * (1.0 + np.sin(2.0 * mu) / (2.0 * mu))
         c = np.cos(mu) / norm
@@ -104,19 +119,45 @@ class ThermalModes:
         # smallest-first limits the cancellation in 1/Bi - sum.
         def tail(w):
             return float(1.0 / Bi - np.sum((static * w)[::-1]))
+        tail_p, tail_face, tail_center, err = tail(w_p), tail(w_face), tail(w_center), math.nan
+        t = None if tail_tol is None else build_tail(
+            Bi, lam, (w_p * c, w_face * c, w_center * c), (tail_p, tail_face, tail_center),
+            lambda L: _more(Bi, n_modes, L), tail_tol)
+        if t is not None:
+            lam, c = np.concatenate([lam, t.beta]), np.concatenate([c, np.ones_like(t.beta)])
+            w_p, w_face, w_center = (np.concatenate(x) for x in (
+                (w_p, t.w_p), (w_face, t.w_face), (w_center, t.w_center)))
+            tail_p, tail_face, tail_center, err = t.D_p, t.D_face, t.D_center, t.err
         for arr in (mu, lam, c, w_p, w_face, w_center):
             arr.flags.writeable = False  # shared by every user of the cache
-        return cls(Bi, mu, lam, c, w_p, w_face, w_center,
-                   tail(w_p), tail(w_face), tail(w_center))
+        return cls(Bi, mu, lam, c, w_p, w_face, w_center, tail_p, tail_face, tail_center,
+                   tail_tol if t is not None else None, err)
 
     @property
     def n_modes(self) -> int:
+        """The thermal modes (without the tail states)."""
         return self.mu.size
+
+    @property
+    def n_states(self) -> int:
+        """Modes and tail states: the length of the amplitude vector."""
+        return self.lam.size
+
+    @property
+    def n_tail(self) -> int:
+        return self.lam.size - self.mu.size
+
+
+def _more(Bi: float, n_modes: int, L: int):
+    """Rates and output gains w c (p, theta(1), theta(0)) of the modes n_modes+1 .. n_modes+L."""
+    mu = eigenvalues(Bi, n_modes + L)[n_modes:]
+    c = np.cos(mu) / (0.5 * (1.0 + np.sin(2.0 * mu) / (2.0 * mu)))
+    return mu * mu, np.sin(mu) / mu * c, np.cos(mu) * c, c
 
 
 @functools.lru_cache(maxsize=32)
-def _build(cls, Bi: float, n_modes: int) -> ThermalModes:
-    return cls._compute(Bi, n_modes)
+def _build(cls, Bi: float, n_modes: int, tail_tol: float | None) -> ThermalModes:
+    return cls._compute(Bi, n_modes, tail_tol)
 
 
 def phi_functions(z: np.ndarray, order: int = 3) -> list[np.ndarray]:

@@ -1,7 +1,9 @@
 """The solver state: one named layout, its JSON form and its validation (one schema).
 
 The scalar state lives in ``cstepper.FsState`` (what the C stepper reads and writes), the modal
-amplitudes a_m of the thermal modes (``model.thermal_modes``) in a float64 array beside it. The
+amplitudes a_m of the thermal modes (``model.thermal_modes``), then the n_tail tail states
+(``model.thermal_tail``, fitted to tail_tol), in a float64 array beside it. Version 3 added the
+tail states; a state of version 2 is refused (ValueError: the FMU's fmi2Error). The
 JSON form is a plain dict: ``to_json`` writes it, ``from_json`` checks every field (type,
 finiteness, range, array length, mode count) before anything is applied and raises ValueError
 naming the first bad field, so a damaged or foreign state never reaches the stepper.
@@ -15,13 +17,15 @@ import numpy as np
 from .cstepper import FsState
 
 FORMAT = "frogslider-state"
-VERSION = 2
+VERSION = 3
 MAX_MODES = 20000          # the most modes a refinement may reach (stepper.MAX_MODES)
+MAX_TAIL = 96              # the most tail states (thermal_tail.MAX_STATES)
 MAX_COUNT = 2 ** 53        # counters stay exact in a double
 
 # field: (what it must be, the check). h_next is checked against the step-size limits below.
 _FLOATS = ("t", "z", "u", "h_F", "h_T", "h_next")
-_KEYS = ("format", "version", "n_modes", "params", "law", "a", "t", "z", "u", "direction",
+_KEYS = ("format", "version", "n_modes", "n_tail", "tail_tol", "params", "law", "a", "t", "z",
+         "u", "direction",
          "stuck", "h_F", "h_T", "h_next", "trusted_inputs", "n_steps", "n_events")
 
 
@@ -35,9 +39,11 @@ def copy(st: FsState) -> FsState:
     return FsState.from_buffer_copy(st)
 
 
-def to_json(st: FsState, a: np.ndarray, params: dict, law: dict) -> dict:
+def to_json(st: FsState, a: np.ndarray, params: dict, law: dict, n_modes: int,
+            tail_tol: float | None) -> dict:
     return {
-        "format": FORMAT, "version": VERSION, "n_modes": int(a.size), "params": params,
+        "format": FORMAT, "version": VERSION, "n_modes": int(n_modes),
+        "n_tail": int(a.size - n_modes), "tail_tol": tail_tol, "params": params,
         "law": law, "a": [float(x) for x in a],
         "t": st.t, "z": st.z, "u": st.u, "direction": st.direction, "stuck": bool(st.stuck),
         "h_F": st.h_F, "h_T": st.h_T, "h_next": st.h_next,
@@ -63,9 +69,10 @@ def _count(d: dict, key: str) -> int:
     return x
 
 
-def from_json(d, params: dict, law: dict, h_max: float) -> tuple[FsState, np.ndarray]:
-    """The state of ``d`` (as ``to_json`` writes it) for a solver with these parameters and law;
-    ValueError naming the first field that is missing, of the wrong type or out of range."""
+def from_json(d, params: dict, law: dict, h_max: float) -> tuple[FsState, np.ndarray, int]:
+    """The state of ``d`` (as ``to_json`` writes it) for a solver with these parameters and law,
+    and its mode count; ValueError naming the first field that is missing, of the wrong type or
+    out of range. (Whether its tail states are the solver's is the solver's check.)"""
     if not isinstance(d, dict):
         raise ValueError(f"state must be a JSON object, got {type(d).__name__}")
     if d.get("format") != FORMAT or d.get("version") != VERSION:
@@ -85,9 +92,19 @@ def from_json(d, params: dict, law: dict, h_max: float) -> tuple[FsState, np.nda
     n = d["n_modes"]
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODES:
         raise ValueError(f"state.n_modes must be an integer in [1, {MAX_MODES}], got {n!r}")
+    nt = d["n_tail"]
+    if isinstance(nt, bool) or not isinstance(nt, int) or not 0 <= nt <= MAX_TAIL:
+        raise ValueError(f"state.n_tail must be an integer in [0, {MAX_TAIL}], got {nt!r}")
+    tt = d["tail_tol"]
+    if tt is not None and (isinstance(tt, bool) or not isinstance(tt, (int, float))
+                           or not 1e-13 <= tt <= 1e-2):
+        raise ValueError(f"state.tail_tol must be null or a number in [1e-13, 1e-2], got {tt!r}")
+    if (tt is None) != (nt == 0):
+        raise ValueError(f"state.n_tail = {nt} with tail_tol = {tt!r}: tail states need their "
+                         f"tolerance, and only they")
     a = d["a"]
-    if not isinstance(a, list) or len(a) != n:
-        raise ValueError(f"state.a must be a list of n_modes = {n} numbers")
+    if not isinstance(a, list) or len(a) != n + nt:
+        raise ValueError(f"state.a must be a list of n_modes + n_tail = {n + nt} numbers")
     if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a):
         raise ValueError("state.a must hold numbers only")
     a = np.array(a, dtype=float)
@@ -123,4 +140,4 @@ def from_json(d, params: dict, law: dict, h_max: float) -> tuple[FsState, np.nda
                  trusted_hF=float(ti[0]) if ti else 0.0, trusted_hT=float(ti[1]) if ti else 0.0,
                  n_steps=_count(d, "n_steps"), n_events=_count(d, "n_events"),
                  h_F=f["h_F"], h_T=f["h_T"])
-    return st, a
+    return st, a, n

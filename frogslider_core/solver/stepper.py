@@ -25,7 +25,7 @@ from .cstepper import FsReport, FsState, dptr
 from .options import SolverOptions
 from ..model.friction import FrictionLaw, Stribeck, Tabulated
 from ..model.parameters import OUTPUTS, Parameters
-from ..model.thermal_modes import ThermalModes, modes_for_tolerance
+from ..model.thermal_modes import ThermalModes, modes_for_tolerance, tail_tol
 from ..model.validation import check_finite, check_nonnegative
 
 MAX_MODES = state.MAX_MODES
@@ -105,8 +105,10 @@ class FrogSlider:
         self._claw, self._claw_keep = c_law(self.law, self._law_errors)
         self._buffers()
         n = options.n_modes or modes_for_tolerance(options.tol, options.outputs)
-        # a flash may refine the modes up to 16x the tolerance's count (each refinement doubles)
-        self._mode_cap = 16 * n
+        self._tail_tol = tail_tol(options.tol, options.outputs)
+        # a flash may refine the modes up to 16x the tolerance's count (each refinement doubles),
+        # and to 1536 at least (a flash at loose tol, where the count is a handful)
+        self._mode_cap = max(16 * n, 1536)
         self._set_modes(n)
         self.reset()
 
@@ -135,7 +137,7 @@ class FrogSlider:
         if self.modes.n_modes != self._base_modes:
             self._set_modes(self._base_modes)
         self._st = state.initial(self.params.z0)
-        self._a = np.zeros(self.modes.n_modes)
+        self._a = np.zeros(self.modes.n_states)
 
     @property
     def time(self) -> float:
@@ -143,14 +145,23 @@ class FrogSlider:
 
     def get_state(self) -> dict:
         """A complete, JSON-serializable copy of the solver state (``state.to_json``)."""
-        return state.to_json(self._st, self._a, self.params.to_dict(), self.law.describe())
+        return state.to_json(self._st, self._a, self.params.to_dict(), self.law.describe(),
+                             self.modes.n_modes, self.modes.tail_tol)
 
     def set_state(self, d: dict) -> None:
         """Restore a state of ``get_state`` (also one taken from another instance with the same
-        parameters and law); ValueError naming the field, and nothing changed, if it is bad."""
-        st, a = state.from_json(d, self.params.to_dict(), self.law.describe(), H_MAX)
-        if a.size != self.modes.n_modes:  # a state taken after a mode refinement
-            self._set_modes(a.size)
+        parameters, law and tolerance); ValueError naming the field, and nothing changed, if it
+        is bad."""
+        st, a, n = state.from_json(d, self.params.to_dict(), self.law.describe(), H_MAX)
+        # a state taken after a mode refinement has more modes, and their own tail states
+        m = self.modes if n == self.modes.n_modes else \
+            ThermalModes.build(self.params.Bi, n, self._tail_tol)
+        if d["tail_tol"] != m.tail_tol or a.size != m.n_states:
+            raise ValueError(f"state.tail_tol = {d['tail_tol']!r} with {a.size - n} tail states: "
+                             f"this solver's tail is fitted to {m.tail_tol!r} with {m.n_tail} "
+                             f"(a state taken at another tolerance or output set)")
+        if m is not self.modes:
+            self._set_modes(n)
         self._st, self._a = st, a
 
     def copy(self) -> "FrogSlider":
@@ -168,7 +179,7 @@ class FrogSlider:
         """Modes for (Bi, n) and the C stepper's model and cache built on them."""
         if not hasattr(self, "_base_modes"):
             self._base_modes = n
-        self.modes = m = ThermalModes.build(self.params.Bi, n)
+        self.modes = m = ThermalModes.build(self.params.Bi, n, self._tail_tol)
         P, o = self.params, self.options
         cR, A, L, fact, samples, dense = method_constants(K)
         scalars = dict(eps1=P.eps1, gamma=P.gamma, Bi=P.Bi, m0=P.m0, F_static=self.F_static,
@@ -180,7 +191,7 @@ class FrogSlider:
         arrays = dict(lam=m.lam, c=m.c, w_p=m.w_p, w_face=m.w_face, w_center=m.w_center, cR=cR,
                       A=A, L=L, fact=fact, dense=dense, samples=samples)
         self._model = cstepper.Model(scalars, arrays, self._claw, self._claw_keep)
-        self._cache = cstepper.Cache(K, n, cache_slots(n), self._lib)
+        self._cache = cstepper.Cache(K, m.n_states, cache_slots(m.n_states), self._lib)
 
     # --------------------------------------------------------------- physics
     def _pressure(self, a: np.ndarray, heat_gain: float, h_T: float) -> float:
@@ -209,7 +220,8 @@ class FrogSlider:
         """Double the mode count in place (a friction flash the modes cannot follow).
 
         The first M eigenvalues do not change; the new modes start at their quasi-static values
-        c_m g / mu_m^2, which is what the tail closure assumed for them. Returns False at the cap.
+        c_m g / mu_m^2, which is what the tail closure assumed for them, and so do the tail states
+        of the new count (b_k = g / beta_k). Returns False at the cap.
         """
         M = self.modes.n_modes
         n = min(MAX_MODES, 2 * M, max(M, self._mode_cap))
@@ -221,7 +233,7 @@ class FrogSlider:
         p = self._pressure(self._a, gain, h_T) if self.modes.tail_p * gain < 0.5 else 0.0
         g = P.Bi * h_T + gain * p
         self._set_modes(n)
-        self._a = np.concatenate([self._a, self.modes.c[M:] * g / self.modes.lam[M:]])
+        self._a = np.concatenate([self._a[:M], self.modes.c[M:] * g / self.modes.lam[M:]])
         st.trusted = 0
         st.h_next = min(st.h_next, 1e-3)
         return True
@@ -295,8 +307,8 @@ class FrogSlider:
         start = None  # (state, amplitudes, modes) at the start of an interval being resumed
         rep = self._rep
         while True:
-            if self._a0.size != self.modes.n_modes:
-                self._a0 = np.empty(self.modes.n_modes)
+            if self._a0.size != self.modes.n_states:
+                self._a0 = np.empty(self.modes.n_states)
             st0, a0 = self._st0, self._a0
             if ptrs is None or i:
                 ptrs = (_at(dts, i), _at(hFs, i), _at(hTs, i), _at(rec_hF, i),

@@ -286,23 +286,27 @@ def test_any_held_inputs_give_finite_outputs(steps):
 
 
 def test_friction_flash_refines_the_modes_and_matches_the_method_of_lines():
-    """A contact reclosing at zdot ~ 1.8e4 with viscous friction: the heat gain outruns the 192
-    modes; the core doubles them (state included) and follows the flash. Reference: the finite-
-    volume method of lines (800 cells graded to the face) gives p(1.5) = 49757.4."""
-    s = FrogSlider(eps1=1e5, gamma=132.0, f_v=0.1)
-    for _ in range(20):
-        s.advance(0.05, 1.0, -1.0)  # contact open: the plate flies free
-    assert s.modes.n_modes == 192 and s.outputs()["p"] == 0.0
-    for _ in range(10):
-        s.advance(0.05, 1.0, 1.0)
-    assert s.modes.n_modes > 192
-    assert abs(s.outputs()["p"] - 49757.4) < 1e-4 * 49757.4
-    twin = FrogSlider(eps1=1e5, gamma=132.0, f_v=0.1)
-    twin.set_state(json.loads(json.dumps(s.get_state())))  # a refined state restores as well
-    assert twin.modes.n_modes == s.modes.n_modes
-    s.advance(0.1, 1.0, 1.0)
-    twin.advance(0.1, 1.0, 1.0)
-    assert s.outputs() == twin.outputs()
+    """A contact reclosing at zdot ~ 1.8e4 with viscous friction. Reference: the finite-volume
+    method of lines (800 cells graded to the face) gives p(1.5) = 49757.4. With theta wanted the
+    tail states follow the flash (no refinement); a lean core (zdot, p) keeps p's quasi-static
+    tail, whose heat gain outruns its modes: it doubles them (state included) and follows too."""
+    for outputs in (None, ("zdot", "p")):
+        opts = {} if outputs is None else {"outputs": outputs}
+        s = FrogSlider(eps1=1e5, gamma=132.0, f_v=0.1, options=opts)
+        for _ in range(20):
+            s.advance(0.05, 1.0, -1.0)  # contact open: the plate flies free
+        n0 = s.modes.n_modes
+        assert s.outputs()["p"] == 0.0
+        for _ in range(10):
+            s.advance(0.05, 1.0, 1.0)
+        assert (s.modes.n_modes > n0) == (outputs is not None)
+        assert abs(s.outputs()["p"] - 49757.4) < 1e-4 * 49757.4
+        twin = FrogSlider(eps1=1e5, gamma=132.0, f_v=0.1, options=opts)
+        twin.set_state(json.loads(json.dumps(s.get_state())))  # a refined state restores as well
+        assert twin.modes.n_modes == s.modes.n_modes
+        s.advance(0.1, 1.0, 1.0)
+        twin.advance(0.1, 1.0, 1.0)
+        assert s.outputs() == twin.outputs()
 
 
 @pytest.mark.parametrize("path", ["C", "numpy"])

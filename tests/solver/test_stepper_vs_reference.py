@@ -155,14 +155,17 @@ def test_flash_is_refined_where_the_reference_refines():
     """The friction flash of extremes 'flash_reclose_viscous' needs a mode refinement: the C
     stepper hands the interval back at the point where the modes fall short, the solver doubles
     them there and the C stepper resumes, exactly where the reference refines."""
-    kw = dict(eps1=1e5, gamma=132.0, f_v=0.1)
     seq = [(1.0, -1.0 if k < 20 else 1.0) for k in range(40)]
-    sa, sb = FrogSlider(**kw), NumpyFrogSlider(**kw)
-    a = loop(sa, seq, 0.05)
-    b = loop(sb, seq, 0.05)
-    assert sa.modes.n_modes == sb.modes.n_modes > FrogSlider(**kw).modes.n_modes
-    assert np.max(np.abs(a - b) / (1 + np.max(np.abs(b), axis=0))) < 1e-9
-    assert a[29, NAMES.index("p")] == pytest.approx(49757, rel=1e-3)  # tau = 1.5
+    # the lean core (zdot, p: no tail states) refines; with theta the tail states follow it
+    for kw in (dict(eps1=1e5, gamma=132.0, f_v=0.1, options={"outputs": ("zdot", "p")}),
+               dict(eps1=1e5, gamma=132.0, f_v=0.1)):
+        sa, sb = FrogSlider(**kw), NumpyFrogSlider(**kw)
+        a = loop(sa, seq, 0.05)
+        b = loop(sb, seq, 0.05)
+        assert sa.modes.n_modes == sb.modes.n_modes >= FrogSlider(**kw).modes.n_modes
+        assert (sa.modes.n_modes > FrogSlider(**kw).modes.n_modes) == ("options" in kw)
+        assert np.max(np.abs(a - b) / (1 + np.max(np.abs(b), axis=0))) < 1e-9
+        assert a[29, NAMES.index("p")] == pytest.approx(49757, rel=1e-3)  # tau = 1.5
 
 
 @pytest.mark.parametrize("path", sorted(PATHS))
