@@ -144,11 +144,15 @@ def stationary_start(slider: FrogSlider, v_st: float, p_st: float, perturbation:
     (1 + perturbation): uniform theta = p_st, i.e. the modal amplitudes of the constant field,
     a_m = p_st (sin mu_m / mu_m) / N_m, N_m = (1 + sin(2 mu_m)/(2 mu_m))/2 (the truncated modes are
     the quasi-static tail, which for the stationary flux g = Bi p_st is exactly the rest of the
-    uniform field), h_F = h_T = 1, slipping forward."""
-    mu = slider.modes.mu
+    uniform field; the tail states sit at their static values g / beta_k alike), h_F = h_T = 1,
+    slipping forward."""
+    m = slider.modes
+    mu = m.mu
     norm = 0.5 * (1.0 + np.sin(2.0 * mu) / (2.0 * mu))
+    g = slider.params.Bi * p_st
+    a = np.concatenate([p_st * (np.sin(mu) / mu) / norm, m.c[mu.size:] * g / m.lam[mu.size:]])
     st = slider.get_state()
-    st.update(a=[float(x) for x in p_st * (np.sin(mu) / mu) / norm], u=v_st * (1.0 + perturbation),
+    st.update(a=[float(x) for x in a], u=v_st * (1.0 + perturbation),
               stuck=False, direction=1.0, h_F=1.0, h_T=1.0)
     slider.set_state(st)
     return slider

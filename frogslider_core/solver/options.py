@@ -14,7 +14,10 @@ class SolverOptions:
     max_steps: cap on internal steps in one ``advance`` (a clear error instead of a hang);
     max_events: cap on stick/slip events in one ``advance`` (Zeno guard);
     outputs: the outputs anyone will read — the mode count and the error control serve only
-    these (a lean scene that asks for zdot and p needs a few dozen modes, not hundreds)."""
+    these (a lean scene that asks for zdot and p needs a few dozen modes, not hundreds);
+    tail: the truncated modes' dynamics as tail states (model.thermal_tail) when theta(1) or
+    theta(0) is wanted; False keeps the quasi-static tail (for comparison: it needs thousands of
+    modes for theta(1) at tight tolerances)."""
 
     tol: float = 1e-6
     n_modes: int | None = None
@@ -24,6 +27,7 @@ class SolverOptions:
     max_steps: int = 200_000
     max_events: int = 10_000
     outputs: tuple = OUTPUTS
+    tail: bool = True
 
     def __post_init__(self):
         unknown = [o for o in self.outputs if o not in OUTPUTS]
@@ -36,6 +40,8 @@ class SolverOptions:
             raise ValueError(f"tol must be in [1e-13, 1e-2], got tol = {tol!r}")
         if self.n_modes is not None and not (isinstance(self.n_modes, int) and 1 <= self.n_modes <= 20000):
             raise ValueError(f"n_modes must be an integer in [1, 20000], got n_modes = {self.n_modes!r}")
+        if not isinstance(self.tail, bool):
+            raise ValueError(f"tail must be true or false, got tail = {self.tail!r}")
         check_positive("p_max", self.p_max)
         if int(self.max_steps) < 1 or int(self.max_events) < 1:
             raise ValueError("max_steps and max_events must be >= 1")

@@ -145,6 +145,7 @@ class Case:
     probes: int = 3                      # identity probe windows
     memory: bool = False                 # measure the RSS growth from 10 % of the run to its end
     fmu: bool = False                    # a master can produce it (test it through the FMU too)
+    max_error: float | None = None       # the error vs the tight run must stay below this
     note: str = ""
 
     def shortened(self, quick: bool) -> "Case":
@@ -211,6 +212,16 @@ CASES: list[Case] = [
          h_F=Sine(0.0, 1.5, 0.5), dt=0.01, t_end=5.0, fmu=True),
     Case("hT_fast", "h_T = 1 + 0.5 sin(2 pi tau/0.01), comm step 0.001 (thermal scale is 1)",
          h_T=Sine(1.0, 0.5, 0.01), dt=1e-3, t_end=2.0, quick_t_end=1.0, fmu=True),
+    # --- input jumps at tight tolerance: theta(1) moves like sqrt(tau - tau_jump) after each
+    # jump, and the outputs are read 1e-3 after it (the truncated modes' transient still alive)
+    Case("hT_jumps_tight", "h_T jumps 1 -> 2 -> 0.5 -> 1.5 -> 1 every tau 1, comm step 1e-3, "
+         "tol 1e-9: err <= tol right after the jumps", h_T=[[0.0, 1.0], [1.0, 2.0], [2.0, 0.5],
+                                                              [3.0, 1.5], [4.0, 1.0]],
+         dt=1e-3, t_end=5.0, quick_t_end=2.5, tol=1e-9, tight_tol=1e-11, probes=2,
+         max_error=1e-9),
+    Case("random_inputs_tight", "h_F, h_T jump at every step of 0.01 (uniform in [0, 2)), tol "
+         "1e-8: err <= tol", dt=0.01, t_end=3.0, quick_t_end=1.5, h_F=RandomSteps(0.0, 2.0, 5),
+         h_T=RandomSteps(0.0, 2.0, 6), tol=1e-8, tight_tol=1e-11, probes=2, max_error=1e-8),
     # --- long runs
     Case("long_steady", "tau = 1e4 with comm step 1, eps1 = 400 (settles on v_st): no drift",
          params={"eps1": 400.0}, dt=1.0, t_end=1e4, tight_tol=1e-9, memory=True, probes=2,
@@ -554,6 +565,9 @@ def status(case: Case, r: dict) -> str:
         fails.append(f"sub-stepping changes the state by {r['substep_mismatch']:.2g}")
     if r["run_time"] > case.budget:
         fails.append(f"slow ({r['run_time']:.1f} s > {case.budget:g} s)")
+    if case.max_error is not None and r.get("max_rel_error") is not None \
+            and r["max_rel_error"] > case.max_error:
+        fails.append(f"error {r['max_rel_error']:.2g} vs the tight run > {case.max_error:g}")
     if fails:
         return "FAIL: " + "; ".join(fails)
     if err:

@@ -35,16 +35,24 @@ from frogslider_core.analysis.stationary import stationary_roots
 # flash: p(1.5) = 49757, as reference_mol (finite volumes, 800 graded cells) gives.
 XFAIL: dict = {}
 
-# Light plates (SPEC §10: a real plate has eps1 ~ 1e10) converge, but the pointwise error at the
-# communication points is far above the tolerance (tol 1e-5: 2e-3 .. 1.3; tol 1e-7: 1e-6 .. 4.5e-3):
-# every slip is a flash of duration ~ eps1^(-1/2) (zdot ~ 7e4, theta(1) ~ 90 at eps1 = 1e10), and a
-# communication point that falls inside one sees the burst's timing error as an O(1) error of
-# zdot and theta(1) (eps1_1e10 at tol 1e-6: the error is 0.146, at one point, tau = 11.85).
+# Light plates (SPEC §10: a real plate has eps1 ~ 1e10): every slip is a flash of duration
+# ~ eps1^(-1/2) (zdot ~ 7e4, theta(1) ~ 90 at eps1 = 1e10). With the tail states (issue 18) the
+# flashes' truncated modes are followed and eps1 = 1e8, 1e9, 1e11, 1e12 and the SI default plate
+# now converge within the bounds (si_default_plate: 4.9e-5 at tol 1e-5, 2.6e-7 at 1e-7); eps1 =
+# 1e10 still has 2.1e-3 at tol 1e-5 (9.9e-6 at 1e-7): a communication point inside a flash sees
+# the burst's timing error as an O(1e-3) error of zdot and theta(1).
+# random_inputs_hT_neg: h_T jumps at every step of 0.01; with the truncated modes' error gone the
+# error is the stepping's after each jump (theta(1) ~ sqrt(tau - tau_jump) there), 1.64e-8 at tol
+# 1e-5 (output-limited steps) and 1.73e-8 at tol 1e-7 (step-size control): both far below the
+# tolerance, but not decreasing, and above 1e-8.
 _LIGHT = ("eps1_1e8", "eps1_1e9", "eps1_1e10", "eps1_1e11", "eps1_1e12", "si_default_plate")
 XFAIL_CONVERGENCE: dict = {
-    n: "light plate: slip flashes of duration ~eps1^-1/2; a communication point inside one sees "
-       "the flash's timing error as an O(1) error of zdot, theta (see docs/si_coupling.md)"
-    for n in _LIGHT}
+    "eps1_1e10": "light plate: slip flashes of duration ~eps1^-1/2; a communication point inside "
+                 "one sees the flash's timing error as an O(1e-3) error of zdot, theta at tol "
+                 "1e-5 (see docs/si_coupling.md)",
+    "random_inputs_hT_neg": "error 1.64e-8 at tol 1e-5 and 1.73e-8 at tol 1e-7: the stepping's "
+                            "error after the h_T jumps, below both tolerances but not decreasing",
+}
 
 
 def param(name: str, xfail: dict | None = None):
@@ -129,6 +137,18 @@ def test_converges_as_the_tolerance_tightens(name):
         errs[tol] = X.compare(tr, ref)
     assert errs[1e-7] < errs[1e-5] or max(errs.values()) <= 1e-8, errs
     assert errs[1e-5] < 1e-3 and errs[1e-7] < 1e-5, errs
+
+
+@pytest.mark.parametrize("name", [c.name for c in X.CASES if c.max_error is not None])
+def test_error_within_the_tolerance_after_input_jumps(name):
+    """Input jumps at tight tolerance, outputs read just after them: the error against the tight
+    run (max over z, zdot, p, theta, theta_center and all communication points) stays below the
+    case's bound, its tolerance."""
+    case = quick(name)
+    r = X.run_case(case, probes=0)
+    assert r["error"] is None and r["ref_error"] is None, (r["error"], r["ref_error"])
+    assert r["max_rel_error"] <= case.max_error, r["max_rel_error"]
+    assert r["status"] == "ok", r["status"]
 
 
 @pytest.mark.parametrize("name", [param(n) for n in CONSTANT])

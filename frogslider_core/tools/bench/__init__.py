@@ -158,7 +158,8 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
             return None
         return add(family, knob, value, values(r), cpu, wall, nrep, **extra(r))
 
-    core_stats = lambda r: {"n_steps": r.stats.get("n_steps"), "n_modes": r.stats.get("n_modes")}
+    core_stats = lambda r: {"n_steps": r.stats.get("n_steps"), "n_modes": r.stats.get("n_modes"),
+                            "n_tail": r.stats.get("n_tail")}
 
     # --- the core over tol ------------------------------------------------------------------
     for tol in cfg.core_tols:
@@ -188,6 +189,11 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         measure(f"core modes (tol {cfg.mode_tol:g})", "n_modes", M,
                 lambda: simulate(sc_m, slider=sc_m.make_slider(n_modes=M)), lambda r: r.values,
                 core_stats)
+    # the same without the tail states (the quasi-static tail: theta(1)'s slow convergence)
+    for M in cfg.mode_counts:
+        measure(f"core modes, quasi-static tail (tol {cfg.mode_tol:g})", "n_modes", M,
+                lambda: simulate(sc_m, slider=sc_m.make_slider(n_modes=M, tail=False)),
+                lambda r: r.values, core_stats)
 
     # --- the core with a capped internal step (observed order) ------------------------------
     sc_h = replace(scene, tol=1e-2)

@@ -15,7 +15,7 @@ import numpy as np
 
 
 
-SIGNALS = ("zdot", "p", "theta")
+SIGNALS = ("zdot", "p", "theta", "theta_center")
 
 
 ROOT = Path(__file__).resolve().parents[3]  # the source tree (build_fmu.py)

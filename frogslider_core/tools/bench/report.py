@@ -12,9 +12,10 @@ from .plots import plot_work_precision, plot_scaling
 
 # ------------------------------------------------------------------------------ report
 MAIN_COLS = [("family", "method"), ("knob", "knob"), ("value", "value"), ("err", "err"),
-             ("zdot", "err zdot"), ("p", "err p"), ("theta", "err theta"), ("cpu", "CPU s"),
+             ("zdot", "err zdot"), ("p", "err p"), ("theta", "err theta"),
+             ("theta_center", "err theta(0)"), ("cpu", "CPU s"),
              ("wall", "wall s"), ("repeats", "runs"), ("n_steps", "steps"),
-             ("n_modes", "modes"), ("nfev", "nfev")]
+             ("n_modes", "modes"), ("n_tail", "tail"), ("nfev", "nfev")]
 
 
 def _status(ok):
@@ -179,6 +180,31 @@ def analyse(R: dict, cfg: Config) -> None:
         if core and others:
             R.setdefault("equal_accuracy_speedup", {})[lv] = min(others) / core[0]
     R["equal_accuracy"] = {"levels": levels, "rows": eq}
+    # issue 18's targets: the speed-up at every level, tolerance proportionality, the mode count
+    sp = R.get("equal_accuracy_speedup", {})
+    for lv in levels:
+        ratio = sp.get(lv)
+        T.append(dict(name=f"core >= 50x the fastest baseline at equal accuracy {lv:g} (all "
+                           f"outputs)", ok=None if ratio is None else ratio >= 50.0, ratio=ratio,
+                      detail="the cheapest run of each family that reaches the level (table "
+                             "'Equal accuracy')" if ratio is not None else "level not reached"))
+    prop = [r for r in core_rows if 1e-10 * (1 - 1e-9) <= r["value"] <= 1e-4 * (1 + 1e-9)
+            and math.isfinite(r.get("err", math.inf))]
+    if len(prop) >= 2:
+        k = slope([r["value"] for r in prop], [r["err"] for r in prop])
+        worst = max(prop, key=lambda r: r["err"] / r["value"])
+        T.append(dict(name="err <= tol for tol 1e-4..1e-10 with an err~tol slope >= 0.9",
+                      ok=worst["err"] <= worst["value"] and k is not None and k >= 0.9,
+                      ratio=k, detail=f"largest err/tol {worst['err'] / worst['value']:.2g} (tol "
+                                      f"{worst['value']:g}); slope {fmt(k, 3)} over "
+                                      f"{len(prop)} tolerances"))
+    tight = [r for r in core_rows if r["value"] == 1e-10]
+    if tight:
+        t = tight[0]
+        T.append(dict(name="at most 256 modes at tol 1e-10 with theta(1)",
+                      ok=t.get("n_modes") is not None and t["n_modes"] <= 256,
+                      ratio=t.get("n_modes"), detail=f"{t.get('n_modes')} modes and "
+                      f"{t.get('n_tail')} tail states, err {t['err']:.2g}, {t['cpu']:.3g} s"))
     # the FMU run with a free core: fixed phases + the master's per-step overhead
     ph, ps = R.get("fmu_phases"), R.get("per_step")
     if ph and ps:
