@@ -55,17 +55,20 @@ def eigenvalues(Bi: float, n_modes: int) -> np.ndarray:
     return mu
 
 
-def modes_for_tolerance(tol: float, outputs=("theta",)) -> int:
-    """Number of modes whose quasi-static p tail error is below ``tol``.
+def modes_for_tolerance(tol: float, outputs=("theta",), tail: bool = True) -> int:
+    """Number of modes for the outputs wanted at ``tol``.
 
-    A tail mode lags its quasi-static value by ~ c_m g'/mu_m^4; p weighs the modes by
+    Without tail states (zdot and p only, or ``tail`` False) p's quasi-static tail sets it: a
+    tail mode lags its quasi-static value by ~ c_m g'/mu_m^4, and p weighs the modes by
     sin(mu_m)/mu_m (~ 2Bi/mu^4: the tail error ~ M^-5); zdot, z and friction see the modes only
     through p. The constant is fitted to the paper's stick-slip scene (|g'| up to ~1e3; measured:
-    zdot 9.6e-7 with 12 modes, 3.4e-5 with 6) with a factor 2 of margin. theta(1) and theta(0)
-    need no more: their slowly converging tails are carried by the tail states (``tail_tol``).
+    zdot 9.6e-7 with 12 modes, 3.4e-5 with 6) with a factor 2 of margin. With tail states (theta
+    wanted) the tail carries the truncated modes' dynamics for p, theta(1) and theta(0) alike, and
+    16 modes at most keep every tolerance (measured on the paper scene at tol 1e-10: 8 or 16 modes
+    and their tail give 4.7e-11, as 87 do; fewer states, so less work).
     """
-    del outputs  # the same count for every output set (the tail states serve theta)
-    return int(min(20000, max(4, math.ceil(12.0 * (2e-6 / tol) ** 0.2))))
+    n = int(min(20000, max(4, math.ceil(12.0 * (2e-6 / tol) ** 0.2))))
+    return min(n, 16) if tail and tail_tol(tol, outputs) is not None else n
 
 
 def tail_tol(tol: float, outputs) -> float | None:

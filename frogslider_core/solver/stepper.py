@@ -104,7 +104,7 @@ class FrogSlider:
         self._law_errors: list = []
         self._claw, self._claw_keep = c_law(self.law, self._law_errors)
         self._buffers()
-        n = options.n_modes or modes_for_tolerance(options.tol, options.outputs)
+        n = options.n_modes or modes_for_tolerance(options.tol, options.outputs, options.tail)
         self._tail_tol = tail_tol(options.tol, options.outputs) if options.tail else None
         # a flash may refine the modes up to 16x the tolerance's count (each refinement doubles),
         # and to 1536 at least (a flash at loose tol, where the count is a handful)

@@ -225,7 +225,7 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
     L = [f"# FrogSlider benchmark ({cfg.name})", ""]
     L += [f"Scene `{cfg.scene}` (eps1 = 800, stick-slip), tau in [0, {cfg.t_end:g}], outputs every "
           f"0.05. Error = max over tau in [{cfg.err_from:g}, {cfg.t_end:g}] of |x - x_ref| / "
-          f"max |x_ref| for x = zdot, p, theta(1) (column `err` = the largest of the three). "
+          f"max |x_ref| for x = zdot, p, theta(1), theta(0) (column `err` = the largest of the four; Volterra has no theta(0)). "
           f"Times: CPU seconds (`time.process_time`), median of `runs` repeats; wall time beside "
           f"it (the machine is shared: wall > CPU means other load).", ""]
     m = R["machine"]
