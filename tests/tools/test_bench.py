@@ -80,6 +80,10 @@ def test_bench_smoke_writes_the_report(tmp_path):
     assert vol == sorted(vol, reverse=True)
     lines = bench.target_lines(R)
     assert any("SI default plate" in ln for ln in lines)
-    assert len(lines) == 5 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
-                                   for ln in lines)
+    # five, then issue 18's: the speed-up at each of the 4 error levels, err <= tol with the
+    # err~tol slope (the smoke config has no tol 1e-10 run, so no mode-count line)
+    assert len(lines) == 10 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
+                                    for ln in lines)
+    assert sum("the fastest baseline at equal accuracy" in ln for ln in lines) == 4
+    assert any("err~tol slope" in ln for ln in lines)
     assert R["reference"]["cross"]["err"] < 1e-6
