@@ -233,6 +233,27 @@ def test_set_state_validates_every_field_before_applying(change, message):
         s.set_state(missing)
 
 
+def test_state_carries_the_tail_states_and_refuses_old_or_foreign_ones():
+    """Format 3: a = modes, then tail states (n_tail, tail_tol). A version-2 state (modes only)
+    is refused naming the version; a state whose tail was fitted at another tolerance too."""
+    s = FrogSlider()
+    s.advance(1.0, 1.0, 1.0)
+    st = s.get_state()
+    assert st["version"] == 3 and st["n_tail"] == s.modes.n_tail > 0
+    assert len(st["a"]) == st["n_modes"] + st["n_tail"] and st["tail_tol"] == 1e-6
+    twin = FrogSlider()
+    twin.set_state(json.loads(json.dumps(st)))
+    s.advance(0.5, 1.0, 1.0)
+    twin.advance(0.5, 1.0, 1.0)
+    assert twin.outputs() == s.outputs()
+    old = {k: v for k, v in st.items() if k not in ("n_tail", "tail_tol")}
+    old.update(version=2, a=st["a"][:st["n_modes"]])
+    with pytest.raises(ValueError, match="version 2"):
+        FrogSlider().set_state(old)
+    with pytest.raises(ValueError, match="tail"):
+        FrogSlider(options={"tol": 1e-8}).set_state(st)
+
+
 def test_error_converges_as_tolerance_tightens():
     def final(tol):
         s = FrogSlider(eps1=800.0, options={"tol": tol, "n_modes": 400})
