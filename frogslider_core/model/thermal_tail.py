@@ -2,14 +2,14 @@
 
 The modes m > N respond to the boundary flux g through the kernel
 
-    K_N(s) = sum_{m>N} w_m c_m e^{-lam_m s},     transfer function H_N(z) = sum_{m>N} w_m c_m / (z + lam_m),
+    K_N(s) = sum_{m>N} w_m c_m e^{-lam_m s},   its transfer function H_N(z) = sum_{m>N} w_m c_m / (z + lam_m),
 
 for p (w = sin mu_m / mu_m), theta(1) (w = cos mu_m) and theta(0) (w = 1). Its sum has a closed
 form: the kept modes subtracted from the slab's transfer function (Laplace transform of
 theta_t = theta_xx with theta_x(1) + Bi theta(1) = g, SPEC §4 and §6)
 
-    H_p(z) = tanh sqrt z / (sqrt z (sqrt z tanh sqrt z + Bi)),   H_face(z) = 1 / (sqrt z tanh sqrt z + Bi),
-    H_center(z) = 1 / (sqrt z sinh sqrt z + Bi cosh sqrt z).
+    H_p(z) = tanh r / (r (r tanh r + Bi)),   H_face(z) = 1 / (r tanh r + Bi),
+    H_center(z) = 1 / (r sinh r + Bi cosh r),   r = sqrt z.
 
 The quasi-static tail keeps only H_N(0) (its step response jumps at once to the static value);
 here H_N is approximated by a direct term and a sum of exponentials,
@@ -17,10 +17,10 @@ here H_N is approximated by a direct term and a sum of exponentials,
     H_N(z) ~ D + sum_k omega_k / (z + beta_k),
 
 each term a first-order state b_k' = -beta_k b_k + g integrated exactly over a step like a mode
-(with its weight in p it enters the collocation's pressure too, exactly as a mode does). The rates beta_k are graded from
-the first truncated rate lam_{N+1}: beta_0 = lam_{N+1}, beta_k = lam_{N+1} + geometric from the
-gap lam_{N+2} - lam_{N+1} up to beta_max (the spectrum's edge at lam_{N+1} needs the poles
-clustered there). Given the rates, omega and D are the least-squares fit of H_N on the imaginary
+(with its weight in p it enters the collocation's pressure too, exactly as a mode does). The
+rates beta_k are graded from the first truncated rate lam_{N+1}: beta_0 = lam_{N+1},
+beta_k = lam_{N+1} + geometric from the gap lam_{N+2} - lam_{N+1} up to beta_max (the spectrum's
+edge at lam_{N+1} needs the poles clustered there). Given the rates, omega and D are the least-squares fit of H_N on the imaginary
 axis (log-spaced frequencies), with the static value H_N(0) and the first moment
 H_N'(0) = -sum_{m>N} w c / lam^2 matched exactly (so slow changes of g, the mode-acceleration
 terms g and g', are exact).

@@ -2,13 +2,14 @@
 
 One run measures, side by side on the paper's eps1 = 800 scene (Fig. 3, stick-slip):
 
-- the error of zdot, p, theta(1), theta(0) (max over tau in [1, t_end] of |x - x_ref|, relative to
-  max |x_ref|, the largest of the four is "err") against the CPU time (``time.process_time``, median of repeats)
-  of: the core over tol (and over the mode count, a separate knob), the FMU under fmpy (comm step
-  0.05), scipy ``solve_ivp`` Radau/BDF/LSODA on ``reference_mol`` (Chebyshev N = 24 and a finite-
-  volume grid) over rtol, and the paper's Volterra equations by product quadrature over N
+- the error of zdot, p, theta(1), theta(0) (max over tau in [1, t_end] of |x - x_ref|, relative
+  to max |x_ref|, the largest of the four is "err") against the CPU time
+  (``time.process_time``, median of repeats) of: the core over tol (and over the mode count, a
+  separate knob, with and without the tail states), the FMU under fmpy (comm step 0.05),
+  scipy ``solve_ivp`` Radau/BDF/LSODA on ``reference_mol`` (Chebyshev N = 24 and a finite-volume
+  grid) over rtol, and the paper's Volterra equations by product quadrature over N
   (``volterra``);
-- the reference: the core at tol 1e-11 (many modes), cross-checked against ``reference_mol``;
+- the reference: the core at tol 1e-11 (with its tail states), cross-checked against ``reference_mol``;
 - observed orders, cost against tau_end and against the number of modes, the per-doStep overhead of
   the FMU next to a trivial pythonfmu FMU (one input copied to one output), a cProfile of the core;
 - the targets (speed against the baselines, cold start, light plates) as PASS/FAIL lines.

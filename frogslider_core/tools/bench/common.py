@@ -29,7 +29,7 @@ class Config:
     t_end: float = 20.0
     err_from: float = 1.0                 # error window [err_from, t_end]
     ref_tol: float = 1e-11
-    ref_modes: int | None = None          # None: the core's default for ref_tol (many)
+    ref_modes: int | None = None          # None: the core's default for ref_tol (and its tail)
     ref_mol: dict = field(default_factory=lambda: dict(method="Radau", scheme="chebyshev", N=32,
                                                        rtol=1e-12, atol=1e-14))
     core_tols: tuple = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
