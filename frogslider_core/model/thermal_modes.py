@@ -64,8 +64,8 @@ def modes_for_tolerance(tol: float, outputs=("theta",), tail: bool = True) -> in
     through p. The constant is fitted to the paper's stick-slip scene (|g'| up to ~1e3; measured:
     zdot 9.6e-7 with 12 modes, 3.4e-5 with 6) with a factor 2 of margin. With tail states (theta
     wanted) the tail carries the truncated modes' dynamics for p, theta(1) and theta(0) alike, and
-    16 modes at most keep every tolerance (measured on the paper scene at tol 1e-10: 8 or 16 modes
-    and their tail give 4.7e-11, as 87 do; fewer states, so less work).
+    16 modes at most keep every tolerance (docs/bench/bench.md, the mode sweep at tol 1e-10: 16
+    modes and their tail give 4.75e-11, as 4096 do; fewer states, so less work).
     """
     n = int(min(20000, max(4, math.ceil(12.0 * (2e-6 / tol) ** 0.2))))
     return min(n, 16) if tail and tail_tol(tol, outputs) is not None else n
