@@ -2,13 +2,14 @@
 
 One run measures, side by side on the paper's eps1 = 800 scene (Fig. 3, stick-slip):
 
-- the error of zdot, p, theta(1) (max over tau in [1, t_end] of |x - x_ref|, relative to max |x_ref|,
-  the largest of the three is "err") against the CPU time (``time.process_time``, median of repeats)
-  of: the core over tol (and over the mode count, a separate knob), the FMU under fmpy (comm step
-  0.05), scipy ``solve_ivp`` Radau/BDF/LSODA on ``reference_mol`` (Chebyshev N = 24 and a finite-
-  volume grid) over rtol, and the paper's Volterra equations by product quadrature over N
+- the error of zdot, p, theta(1), theta(0) (max over tau in [1, t_end] of |x - x_ref|, relative
+  to max |x_ref|, the largest of the four is "err") against the CPU time
+  (``time.process_time``, median of repeats) of: the core over tol (and over the mode count, a
+  separate knob, with and without the tail states), the FMU under fmpy (comm step 0.05),
+  scipy ``solve_ivp`` Radau/BDF/LSODA on ``reference_mol`` (Chebyshev N = 24 and a finite-volume
+  grid) over rtol, and the paper's Volterra equations by product quadrature over N
   (``volterra``);
-- the reference: the core at tol 1e-11 (many modes), cross-checked against ``reference_mol``;
+- the reference: the core at tol 1e-11 (with its tail states), cross-checked against ``reference_mol``;
 - observed orders, cost against tau_end and against the number of modes, the per-doStep overhead of
   the FMU next to a trivial pythonfmu FMU (one input copied to one output), a cProfile of the core;
 - the targets (speed against the baselines, cold start, light plates) as PASS/FAIL lines.
@@ -158,7 +159,8 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
             return None
         return add(family, knob, value, values(r), cpu, wall, nrep, **extra(r))
 
-    core_stats = lambda r: {"n_steps": r.stats.get("n_steps"), "n_modes": r.stats.get("n_modes")}
+    core_stats = lambda r: {"n_steps": r.stats.get("n_steps"), "n_modes": r.stats.get("n_modes"),
+                            "n_tail": r.stats.get("n_tail")}
 
     # --- the core over tol ------------------------------------------------------------------
     for tol in cfg.core_tols:
@@ -188,6 +190,11 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         measure(f"core modes (tol {cfg.mode_tol:g})", "n_modes", M,
                 lambda: simulate(sc_m, slider=sc_m.make_slider(n_modes=M)), lambda r: r.values,
                 core_stats)
+    # the same without the tail states (the quasi-static tail: theta(1)'s slow convergence)
+    for M in cfg.mode_counts:
+        measure(f"core modes, quasi-static tail (tol {cfg.mode_tol:g})", "n_modes", M,
+                lambda: simulate(sc_m, slider=sc_m.make_slider(n_modes=M, tail=False)),
+                lambda r: r.values, core_stats)
 
     # --- the core with a capped internal step (observed order) ------------------------------
     sc_h = replace(scene, tol=1e-2)
