@@ -10,6 +10,7 @@ The fast tier for work in progress: `pytest -m "not slow and not masters and not
 The README's test command (and .ci/run) runs every tier.
 """
 import hashlib
+import importlib.util
 import json
 import os
 import subprocess
@@ -21,6 +22,19 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
+
+
+def _native_build():
+    """fmu_src/native/build.py, the C compile rule of the shim and of the tests' C hosts (loaded
+    from the source tree: fmu_src is not an installed package)."""
+    spec = importlib.util.spec_from_file_location("frogslider_native_build",
+                                                  ROOT / "fmu_src" / "native" / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+native_build = _native_build()
 
 # where a test lives -> its tiers (prefixes of the path relative to tests/)
 TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c_host")),

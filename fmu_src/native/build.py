@@ -2,7 +2,9 @@
 
 ``compile_shim("linux64")`` uses gcc (or cc), ``compile_shim("win64")`` the MinGW-w64 cross
 compiler x86_64-w64-mingw32-gcc (Debian/Ubuntu package mingw-w64). Either returns the binary's
-bytes, or None with a warning on stderr when the compiler is missing.
+bytes, or None with a warning on stderr when the compiler is missing. With FROGSLIDER_SANITIZE=1
+every linux64 compile here (the shim, the tests' stand-in and hosts) is sanitized
+(cstepper.sanitizer_flags, docs/sanitizers.md).
 """
 from __future__ import annotations
 
@@ -11,6 +13,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from frogslider_core.solver.cstepper import sanitizer_flags
 
 SOURCE = Path(__file__).resolve().parent / "fmi2_status_shim.c"
 
@@ -41,7 +45,8 @@ def compile_c(target: str, sources: list[Path], out: Path, shared: bool = True,
     _, _, flags, libs = TARGETS[target]
     if not shared:
         flags = [f for f in flags if f not in ("-shared", "-fPIC", "-fvisibility=hidden")]
-    subprocess.run([cc, *flags, *(extra or []), "-o", str(out), *map(str, sources), *libs],
+    subprocess.run([cc, *flags, *sanitizer_flags(target), *(extra or []), "-o", str(out),
+                    *map(str, sources), *libs],
                    check=True, capture_output=True, text=True)
     return out
 

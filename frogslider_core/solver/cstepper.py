@@ -234,15 +234,35 @@ FLAGS = {
 }
 
 
+# The sanitizer switch, read here only: every C build of the project (this stepper via setup.py
+# and build_fmu.py, the status shim and the tests' C hosts via fmu_src/native/build.py) adds
+# sanitizer_flags(target). docs/sanitizers.md; frogslider_core/tools/sanitizers.py runs the tier.
+SANITIZE_ENV = "FROGSLIDER_SANITIZE"
+# -O1 after the -O2 of FLAGS (the last -O wins): ASan's reports stay readable
+SANITIZER_FLAGS = ["-O1", "-g", "-fno-omit-frame-pointer",
+                   "-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all"]
+
+
+def sanitized() -> bool:
+    """Whether the sanitized build is selected (FROGSLIDER_SANITIZE=1)."""
+    return os.environ.get(SANITIZE_ENV, "") not in ("", "0")
+
+
+def sanitizer_flags(target: str) -> list[str]:
+    """The flags the switch adds for ``target``: ASan + UBSan for linux64 when selected; none
+    for win64 (MinGW-w64 has no sanitizer runtimes) or when not selected."""
+    return list(SANITIZER_FLAGS) if sanitized() and target == "linux64" else []
+
+
 def build_library(out_path, target: str = "linux64", cc: str | None = None) -> Path:
     """Compile csrc/*.c into the shared library ``out_path`` for ``target`` (linux64: gcc,
-    win64: x86_64-w64-mingw32-gcc; ``cc`` overrides). Raises RuntimeError with the compiler's
-    output on failure (warnings are printed to stderr)."""
+    win64: x86_64-w64-mingw32-gcc; ``cc`` overrides), sanitized where ``sanitized()``. Raises
+    RuntimeError with the compiler's output on failure (warnings are printed to stderr)."""
     if target not in COMPILERS:
         raise ValueError(f"target {target!r}: one of {sorted(COMPILERS)}")
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc or COMPILERS[target], *FLAGS[target], "-o", str(out),
+    cmd = [cc or COMPILERS[target], *FLAGS[target], *sanitizer_flags(target), "-o", str(out),
            *(str(CSRC / s) for s in SOURCES), "-lm"]
     try:
         r = subprocess.run(cmd, capture_output=True, text=True)

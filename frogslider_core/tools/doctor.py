@@ -36,6 +36,7 @@ from xml.etree import ElementTree as ET
 
 OK, WARN, FAIL = "ok", "warn", "FAIL"
 from ..cli.doctor import PYTHON_ENV  # noqa: E402  (one name for the variable)
+from . import sanitizers  # noqa: E402
 SUBPROCESS_TIMEOUT = 120
 
 
@@ -218,9 +219,15 @@ def _run_json(cmd, env=None, timeout=SUBPROCESS_TIMEOUT):
 
 
 def _clean_env(extra: dict | None = None) -> dict:
+    """This environment without the Python and preload settings, plus ``extra``. The sanitizer
+    runtime stays first in LD_PRELOAD where this process has it (the sanitizer tier): a
+    sanitized FMU does not load without it."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("PYTHONPATH", "PYTHONHOME", "LD_PRELOAD", "PYTHONSTARTUP")}
     env.update(extra or {})
+    preload = dict.fromkeys([*sanitizers.preloaded(), *env.get("LD_PRELOAD", "").split()])
+    if preload:
+        env["LD_PRELOAD"] = " ".join(preload)
     return env
 
 
@@ -343,10 +350,13 @@ def embedded_environment() -> dict | None:
     lib = Path(c("LIBDIR") or "", c("INSTSONAME") or "")
     if not c("Py_ENABLE_SHARED") or not lib.is_file():
         return None
-    return _embedded_env({"purelib": sysconfig.get_paths()["purelib"],
-                          "platlib": sysconfig.get_paths()["platlib"],
-                          "base_prefix": sys.base_prefix, "base_exec_prefix": sys.base_exec_prefix,
-                          "libpython": str(lib)})
+    env = _embedded_env({"purelib": sysconfig.get_paths()["purelib"],
+                         "platlib": sysconfig.get_paths()["platlib"],
+                         "base_prefix": sys.base_prefix, "base_exec_prefix": sys.base_exec_prefix,
+                         "libpython": str(lib)})
+    # under the sanitizers the runtime comes first (a sanitized host refuses to start otherwise)
+    env["LD_PRELOAD"] = " ".join([*sanitizers.preloaded(), env["LD_PRELOAD"]])
+    return env
 
 
 def _check_recipe(py) -> Check:

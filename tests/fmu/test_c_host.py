@@ -17,7 +17,6 @@ to a clean exit in every call sequence, under that malloc stress too.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sysconfig
 import threading
@@ -28,6 +27,7 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
+from conftest import native_build as native
 from frogslider_core.tools import doctor
 
 HERE = Path(__file__).resolve().parent / "c_host"
@@ -55,13 +55,9 @@ def embedded_python_env() -> dict:
 
 
 def compile_c(src: Path, out: Path, shared=False) -> Path:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
+    if native.compiler("linux64") is None:
         pytest.skip("no C compiler (gcc)")
-    flags = ["-shared", "-fPIC", "-fvisibility=hidden"] if shared else []
-    subprocess.run([cc, "-O2", "-Wall", *flags, "-o", str(out), str(src), "-ldl", "-lpthread"],
-                   check=True, capture_output=True, text=True)
-    return out
+    return native.compile_c("linux64", [src], out, shared=shared)  # sanitized under the switch
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from conftest import ROOT
+from frogslider_core.tools import sanitizers
 
 RESULT = "ISOLATION-RESULT "
 OUTPUTS = ["z", "zdot", "p", "theta", "theta_center", "friction"]
@@ -74,6 +75,11 @@ print({result!r} + json.dumps({{"rss": rss_at, "paths": paths[:5], "n_path_chang
 """
 
 CYCLES, WARMUP = 300, 50
+# the sanitized build (docs/sanitizers.md) holds freed memory in ASan's quarantine, pads every
+# block with redzones and runs 2-3 times slower: resident memory and times mean nothing there
+NOT_UNDER_SANITIZERS = pytest.mark.skipif(
+    sanitizers.enabled(), reason="under the sanitizers: ASan's quarantine and redzones make "
+                                 "resident memory and timings meaningless")
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +98,7 @@ def cycles(fmu_path, tmp_path_factory):
     return r
 
 
+@NOT_UNDER_SANITIZERS
 def test_no_memory_growth_over_300_cycles(cycles):
     """<= 2 KB of resident memory per instantiate .. freeInstance cycle (what is left is
     pythonfmu 0.7's own: the strings and lists its class lookup never releases). Found at
@@ -104,6 +111,7 @@ def test_sys_path_unchanged_over_300_cycles(cycles):
     assert cycles["n_path_changes"] == 0, cycles["paths"]
 
 
+@NOT_UNDER_SANITIZERS
 def test_instantiate_free_is_cheap(cycles):
     # goal <= 10 ms (target 2 ms): a warm process, the FMU extracted once
     assert cycles["inst_free_median"] <= 0.010, cycles

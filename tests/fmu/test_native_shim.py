@@ -9,7 +9,6 @@ The last tests hold the real FMU (build_fmu.py) to the same contract under fmpy.
 """
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import shutil
@@ -22,14 +21,10 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
 
-from conftest import ROOT
+from conftest import ROOT, native_build as build
 from frogslider_core import FrogSlider
 
 NATIVE = Path(__file__).resolve().parent / "native"
-_spec = importlib.util.spec_from_file_location("frogslider_native_build",
-                                               ROOT / "fmu_src" / "native" / "build.py")
-build = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(build)
 
 EXT = {"linux64": ".so", "win64": ".dll"}
 

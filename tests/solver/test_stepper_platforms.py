@@ -39,7 +39,7 @@ def build_host(target: str, tmp: Path) -> list[str]:
     exe = tmp / ("fs_host.exe" if target == "win64" else "fs_host")
     lib = tmp / ("fsstep-win64.dll" if target == "win64" else "libfsstep.so")
     cstepper.build_library(lib, target)
-    flags = ["-O2", f"-I{cstepper.CSRC}"]
+    flags = ["-O2", f"-I{cstepper.CSRC}", *cstepper.sanitizer_flags(target)]
     link = [str(lib)] if target == "win64" else [f"-L{tmp}", "-lfsstep", f"-Wl,-rpath,{tmp}"]
     subprocess.run([cc, *flags, "-o", str(exe), str(HOST), *link, "-lm"], check=True,
                    capture_output=True, text=True)
