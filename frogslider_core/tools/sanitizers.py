@@ -20,11 +20,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..solver import cstepper
@@ -33,21 +35,43 @@ ROOT = Path(__file__).resolve().parents[2]
 # the solver and FMU tests (fuzz, C hosts and masters included) and the doctor's (its smoke
 # test loads the FMU in a child process)
 TESTS = ["tests/solver", "tests/fmu", "tests/tools/test_doctor.py"]
-# win64 binaries are never sanitized (MinGW-w64 has no sanitizer runtimes), and wine does not
-# start under the ASan preload
-DESELECT = "not win64 and not wine"
+# the tests that run win64 binaries under wine: those are never sanitized (MinGW-w64 has no
+# sanitizer runtimes), and wine does not start under the ASan preload
+DESELECT = ["tests/solver/test_stepper_platforms.py::test_every_platform_steps_like_the_solver"
+            "[win64]", "tests/fmu/test_native_shim.py::test_shim_contract_win64_under_wine"]
+# fuzz sequences in the tier (FROGSLIDER_FUZZ_SEQUENCES overrides; the normal suite runs 300):
+# a sanitized sequence costs ~1.7 times a normal one, and the tier has 6 minutes
+FUZZ_SEQUENCES = 100
 ASAN_OPTIONS = "detect_leaks=0:halt_on_error=1"
 UBSAN_OPTIONS = "halt_on_error=1:print_stacktrace=1"
 RUNTIME = ("libasan.so", "libubsan.so")
 LOG_HELPER = Path(__file__).resolve().with_name("ubsan_log_path.c")
 LOG_HELPER_SO = "frogslider_ubsan_log_path.so"
+LSAN_SUPPRESSIONS = Path(__file__).resolve().with_name("lsan.supp")
+# the leak check's stacks: Python is built without frame pointers, so ASan's fast unwinder stops
+# at its first frame; the slow one reaches pythonfmu's constructor (what lsan.supp names) and the
+# project's frames (within 16 of the allocation), and 16 frames keep it cheap
+LSAN_ASAN_OPTIONS = "detect_leaks=1:halt_on_error=1:fast_unwind_on_malloc=0:malloc_context_size=16"
+# a frame in the project's C: its sources (built with -g) or its libraries
+PROJECT_C = ("fmi2_status_shim.c", "/csrc/fs_", "/FrogSlider.so+", "/FrogSliderSI.so+",
+             "fsstep-linux64.so+", "/_fsstep.")
 COPY_IGNORE = (".git", ".venv", "dist", "out", "build", "__pycache__", ".pytest_cache",
                ".hypothesis", "*.egg-info", "*.so", "*.dll", "*.pyd")
+
+
+# the sanitized build runs the project's C 2-3 times slower (ASan's checks, -O1): a test that
+# times a call as a hang detector allows SLOWDOWN times as long under the switch
+SLOWDOWN = 3.0
 
 
 def enabled() -> bool:
     """Whether the sanitized build is selected (the one switch, FROGSLIDER_SANITIZE=1)."""
     return cstepper.sanitized()
+
+
+def time_scale() -> float:
+    """SLOWDOWN under the switch, else 1: the factor for the tests' hang detectors."""
+    return SLOWDOWN if enabled() else 1.0
 
 
 def runtime() -> list[Path]:
@@ -99,18 +123,52 @@ def environment(log_dir: Path, base: dict | None = None, leaks: bool = False) ->
     env = dict(os.environ if base is None else base)
     rest = [p for p in env.get("LD_PRELOAD", "").replace(":", " ").split()
             if p not in preloaded(env)]
-    asan = ASAN_OPTIONS.replace("detect_leaks=0", "detect_leaks=1") if leaks else ASAN_OPTIONS
     env.update({cstepper.SANITIZE_ENV: "1",
                 "LD_PRELOAD": " ".join(preload(log_dir) + rest),
-                "ASAN_OPTIONS": f"{asan}:log_path={log_dir / 'asan'}",
+                "ASAN_OPTIONS": f"{LSAN_ASAN_OPTIONS if leaks else ASAN_OPTIONS}"
+                                f":log_path={log_dir / 'asan'}",
                 "UBSAN_OPTIONS": f"{UBSAN_OPTIONS}:log_path={log_dir / 'ubsan'}"})
+    if leaks:
+        env["LSAN_OPTIONS"] = f"suppressions={LSAN_SUPPRESSIONS}:print_suppressions=1"
     return env
 
 
 def reports(log_dir: Path) -> list[Path]:
     """The sanitizer reports in ``log_dir`` (asan.PID, ubsan.PID), oldest first."""
-    found = [p for p in Path(log_dir).glob("*san.*") if p.is_file() and p.stat().st_size]
+    found = [p for p in Path(log_dir).iterdir() if re.fullmatch(r"(asan|ubsan)\.\d+", p.name)]
     return sorted(found, key=lambda p: p.stat().st_mtime)
+
+
+@dataclass(frozen=True)
+class Leak:
+    """One entry of a LeakSanitizer report: its bytes and objects and the allocation's stack."""
+    kind: str  # "Direct" or "Indirect"
+    bytes: int
+    objects: int
+    frames: tuple[str, ...]
+
+    @property
+    def in_project_c(self) -> bool:
+        return any(m in f for f in self.frames for m in PROJECT_C)
+
+
+def leaks(report: str) -> list[Leak]:
+    """The leaks a LeakSanitizer report lists (those its suppressions let through)."""
+    found = []
+    for block in re.split(r"\n(?=(?:Direct|Indirect) leak of )", report)[1:]:
+        m = re.match(r"(Direct|Indirect) leak of (\d+) byte\(s\) in (\d+) object", block)
+        frames = tuple(ln.strip() for ln in block.splitlines()[1:]
+                       if re.match(r"\s*#\d+ ", ln))
+        found.append(Leak(m.group(1), int(m.group(2)), int(m.group(3)), frames))
+    return found
+
+
+def suppressed(report: str) -> dict[str, tuple[int, int]]:
+    """What the suppressions held back (print_suppressions=1): {template: (objects, bytes)}."""
+    out = {}
+    for m in re.finditer(r"^\s*(\d+)\s+(\d+)\s+(leak:\S+)\s*$", report, re.M):
+        out[m.group(3)] = (int(m.group(1)), int(m.group(2)))
+    return out
 
 
 def copy_checkout(dest: Path) -> Path:
@@ -127,6 +185,7 @@ def run_tier(pytest_args: list[str], keep: bool = False) -> int:
     try:
         repo = copy_checkout(tmp / "repo")
         env = environment(logs)
+        env.setdefault("FROGSLIDER_FUZZ_SEQUENCES", str(FUZZ_SEQUENCES))
         env["PYTHONPATH"] = os.pathsep.join(  # children import the copy's (sanitized) core
             [str(repo), *filter(None, [os.environ.get("PYTHONPATH")])])
         subprocess.run([sys.executable, "-c", "import sys; from frogslider_core.solver import "
@@ -134,7 +193,7 @@ def run_tier(pytest_args: list[str], keep: bool = False) -> int:
                         str(repo / "frogslider_core" / "solver" / cstepper.library_names()[0])],
                        env=env, cwd=repo, check=True)
         t_build = time.monotonic() - t0
-        args = pytest_args or [*TESTS, "-m", DESELECT]
+        args = pytest_args or [*TESTS, *(f"--deselect={t}" for t in DESELECT)]
         print(f"sanitizer tier: {' '.join(cstepper.SANITIZER_FLAGS)}\n  copy {repo}, "
               f"reports to {logs}\n  pytest {' '.join(args)}", flush=True)
         rc = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args],
@@ -153,12 +212,12 @@ def run_tier(pytest_args: list[str], keep: bool = False) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], epilog=f"Any other argument goes to pytest (default: "
+        f"{' '.join(TESTS)}, without the tests under wine).")
     ap.add_argument("--keep", action="store_true", help="keep the copy and the log folder")
-    ap.add_argument("pytest_args", nargs=argparse.REMAINDER,
-                    help=f"pytest arguments (default: {' '.join(TESTS)} -m {DESELECT!r})")
-    args = ap.parse_args(argv)
-    return run_tier(args.pytest_args, keep=args.keep)
+    args, pytest_args = ap.parse_known_args(argv)
+    return run_tier(pytest_args, keep=args.keep)
 
 
 if __name__ == "__main__":

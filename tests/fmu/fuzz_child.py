@@ -38,7 +38,8 @@ import threading
 import time
 from ctypes import byref, c_char, c_double, c_int, c_size_t, c_uint, c_void_p
 
-CALL_TIMEOUT = 10.0
+# a call running longer is a hang (the parent passes 10 s, longer under the sanitizers)
+CALL_TIMEOUT = float(os.environ.get("FUZZ_CALL_TIMEOUT", "10"))
 TRACE = os.environ.get("FUZZ_TRACE") == "1"   # every call and its status on stderr
 RESULT_PREFIX = "FUZZ-RESULT "
 MAX_INSTANCES = 4

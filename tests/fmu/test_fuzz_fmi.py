@@ -29,12 +29,17 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from frogslider_core.tools import sanitizers
+
 CHILD = Path(__file__).resolve().parent / "fuzz_child.py"
 BASE_SEED = 20260000
 N_SEQUENCES = int(os.environ.get("FROGSLIDER_FUZZ_SEQUENCES", "300"))
 N_CALLS = 40
 WORKERS = 2
-CHILD_TIMEOUT = 90.0      # a child's own watchdog stops a call after 10 s
+# a child's own watchdog stops a call after CALL_TIMEOUT (10 s; the sanitized build, 2-3 times
+# slower, gets sanitizers.time_scale() times as long)
+CALL_TIMEOUT = 10.0 * sanitizers.time_scale()
+CHILD_TIMEOUT = 90.0
 OVERALL_TIMEOUT = 900.0   # the whole fuzz run
 RESULT_PREFIX = "FUZZ-RESULT "
 
@@ -100,7 +105,8 @@ def run_child(unzipdir: str, seed: int) -> dict:
     t0 = time.perf_counter()
     try:
         r = subprocess.run([sys.executable, str(CHILD), unzipdir, str(seed), str(N_CALLS)],
-                           capture_output=True, text=True, timeout=CHILD_TIMEOUT)
+                           capture_output=True, text=True, timeout=CHILD_TIMEOUT,
+                           env={**os.environ, "FUZZ_CALL_TIMEOUT": str(CALL_TIMEOUT)})
     except subprocess.TimeoutExpired as e:
         return {"seed": seed, "outcome": "parent_timeout", "seconds": time.perf_counter() - t0,
                 "stderr": (e.stderr or b"")[-2000:] if isinstance(e.stderr, bytes) else
@@ -264,11 +270,11 @@ print(st, time.perf_counter() - t)
 """
     try:
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           timeout=10.0)
+                           timeout=CALL_TIMEOUT)
     except subprocess.TimeoutExpired:
-        pytest.fail("fmi2DoStep(0.0, 1e6) did not return within 10 s")
+        pytest.fail(f"fmi2DoStep(0.0, 1e6) did not return within {CALL_TIMEOUT:g} s")
     st, seconds = r.stdout.split()[-2:]
-    assert int(st) in (0, 3) and float(seconds) <= 10.0
+    assert int(st) in (0, 3) and float(seconds) <= CALL_TIMEOUT
 
 
 def _child_status(code: str) -> subprocess.CompletedProcess:

@@ -1,4 +1,6 @@
-/* phi-functions and the step-coefficient cache (collocation.ExpRadau.coefficients). */
+/* phi-functions and the step-coefficient cache: what a step of length h needs of the exponential
+ * Radau IIA method (exp(-lam_m c_j h) and the phi_k(-lam_m c_j h) weights at the K nodes, O(KM)
+ * work), computed once per length and kept in fs_cache. */
 #include <stdlib.h>
 
 #include "fs_internal.h"

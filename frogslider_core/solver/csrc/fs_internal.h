@@ -16,10 +16,11 @@
 #  define FS_HIDDEN
 #endif
 
-/* Python's (and numba's) max(a, b) / min(a, b): the later argument wins only if strictly
- * greater / smaller (keeps the sign of zero and the NaN behaviour of the numba source) */
-#define PYMAX(a, b) ((b) > (a) ? (b) : (a))
-#define PYMIN(a, b) ((b) < (a) ? (b) : (a))
+/* max(a, b) / min(a, b) where the second argument wins only if strictly greater / smaller: a
+ * is kept on ties (the sign of zero) and when b is NaN, as numpy's reference (Python's max,
+ * min) does; fmax / fmin would differ there */
+#define MAX_KEEP_FIRST(a, b) ((b) > (a) ? (b) : (a))
+#define MIN_KEEP_FIRST(a, b) ((b) < (a) ? (b) : (a))
 
 /* solve results */
 enum { SOLVE_OK = 0, SOLVE_FAILED = 1, SOLVE_HEAT = 2, SOLVE_LAW = 3 };
@@ -65,7 +66,9 @@ static inline int fs_law_eval(const fs_law *law, double u, double *f, double *df
     return fs_law_eval_other(law, u, f, df);
 }
 
-/* slider._pressure; returns -1.0 where the tail closure fails (bail) */
+/* p = max(0, w_p . a + tail) (eq. 7, unilateral) with the quasi-static tail of the truncated
+ * modes, which depends on the friction heat Q = heat_gain p: solved exactly (linear in p).
+ * Returns -1.0 where that closure fails (1 - tail_p heat_gain <= 0.5: a bail) */
 static inline double fs_pressure(const double *a, double heat_gain, double hT, const fs_model *md)
 {
     int M = md->M;

@@ -1,5 +1,5 @@
-/* One collocation step: the Newton on (U, G) (collocation._newton, stepper_kernel
- * _newton_stribeck) and the step's end values (collocation._finish, stepper_kernel._solve). */
+/* One collocation step: Newton's method on the stage values (U, G) (u and the friction flux g at
+ * the K Radau points), then the step's end values from the converged stages. */
 #include "fs_internal.h"
 
 /* Returns 0 converged, 1 not converged, 2 non-finite, 3 singular, 4 the law failed. */
@@ -101,10 +101,11 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                 return 2;
             double eu = fabs(R[j]) / (1.0 + fabs(U[j]));
             double eg = fabs(R[K + j]) / (1.0 + fabs(G[j]));
-            worst = PYMAX(worst, eu);
-            worst = PYMAX(worst, eg);
+            worst = MAX_KEEP_FIRST(worst, eu);
+            worst = MAX_KEEP_FIRST(worst, eg);
         }
-        /* as collocation.newton_converged: 1e-13, or stagnation at round-off */
+        /* converged: a scaled update below 1e-13, or stagnation at round-off (after 3
+         * iterations, below 1e-10 and no longer falling by 4x) */
         if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
             return 0;
         previous = worst;
@@ -161,9 +162,9 @@ int fs_solve(double h, const double *a0, double z0, double u0, double g0, double
         if (acc > 0.0) {  /* no heat where the contact is open, and no closure to fail */
             closed = 1;
             double gj = gamma * f * U[j];
-            gain = PYMAX(gain, gj);
+            gain = MAX_KEEP_FIRST(gain, gj);
         }
-        double P = PYMAX(acc, 0.0);
+        double P = MAX_KEEP_FIRST(acc, 0.0);
         res[1 + j] = U[j];
         res[1 + K + j] = G[j];
         res[1 + 2 * K + j] = P;

@@ -1,5 +1,5 @@
-/* The interval loop (slider._run, stepper_kernel._run_one / run_intervals) and the outputs of
- * SPEC §9 (slider.FrogSlider.outputs, stepper_kernel.outputs). */
+/* The interval loop (each held-input interval advanced by stick, open and slip phases until its
+ * end, the outputs recorded per interval) and the outputs of SPEC §9 from a state. */
 #include <string.h>
 
 #include "fs_internal.h"
@@ -97,13 +97,13 @@ static int state_finite(const fs_state *s, const double *a, int M)
     return isfinite(acc);
 }
 
-/* slider._run for one held-input interval, from ws/wa with the given end time and the steps and
+/* One held-input interval: the phases in turn until t_end, from ws/wa with the steps and
  * events already counted; returns 0 or a bail code (*steps, *events: the counts at the end) */
 static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT, fs_ctx *ctx,
                    int64_t *steps_io, int64_t *events_io)
 {
     const fs_model *md = ctx->m;
-    double xtol = 8.0 * 2.220446049250313e-16 * PYMAX(1.0, fabs(t_end));
+    double xtol = 8.0 * 2.220446049250313e-16 * MAX_KEEP_FIRST(1.0, fabs(t_end));
     int64_t steps = *steps_io, events = *events_io;
     int r = 0;
     while (ws->t < t_end) {

@@ -1,5 +1,5 @@
-/* The slip phase: step doubling / step-size control, trusted single solves, the stop located by
- * Newton on the step length (slider._advance_slip, _locate_stop; stepper_kernel._advance_slip). */
+/* The slip phase: step doubling / step-size control, trusted single solves, the stop (u = 0)
+ * located by Newton on the step length. */
 #include "fs_internal.h"
 
 /* The step-size grid: a step length rounded down to a quarter octave, 2^(j/4) 2^e (exact
@@ -26,7 +26,8 @@ static double scaled(double v, double d, double den, double ltol)
     return fabs(d) / den / (ltol * (1.0 + fabs(v)));
 }
 
-/* slider._error for order 2K-1: u and p at the step end, and z, theta(1), theta(0) where wanted */
+/* The step-doubling error estimate (one step of h against two of h/2, order 2K-1): the worst
+ * scaled difference of u and p at the step end, and of z, theta(1), theta(0) where wanted */
 static double step_error(const double *full_a, const double *full_r, const double *half_a,
                          const double *half_r, const fs_model *md)
 {
@@ -35,10 +36,10 @@ static double step_error(const double *full_a, const double *full_r, const doubl
     double den = pow(2.0, 2 * K - 1) - 1.0;
     double worst = scaled(half_r[K], half_r[K] - full_r[K], den, ltol);
     double e = scaled(half_r[3 * K], half_r[3 * K] - full_r[3 * K], den, ltol);
-    worst = PYMAX(worst, e);
+    worst = MAX_KEEP_FIRST(worst, e);
     if (md->want_z) {
         e = scaled(half_r[0], half_r[0] - full_r[0], den, ltol);
-        worst = PYMAX(worst, e);
+        worst = MAX_KEEP_FIRST(worst, e);
     }
     for (int row = 0; row < 2; row++) {
         if (!(row == 0 ? md->want_theta : md->want_center))
@@ -50,7 +51,7 @@ static double step_error(const double *full_a, const double *full_r, const doubl
             d += w[m] * (half_a[m] - full_a[m]);
         }
         e = scaled(v, d, den, ltol);
-        worst = PYMAX(worst, e);
+        worst = MAX_KEEP_FIRST(worst, e);
     }
     return worst;
 }
@@ -129,7 +130,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     }
     /* the start's flux g and u' (the Newton's first guess in every solve of this step) */
     double sg = Bi * hT + gamma * f0 * u0 * p0, sf = eps1 * (drive - f0 * p0);
-    double h = PYMIN(st->h_next, remaining);
+    double h = MIN_KEEP_FIRST(st->h_next, remaining);
     double expo = 1.0 / (2 * K);
     int trusted = (h == remaining && 8.0 * h <= st->h_next && st->trusted != 0
                    && st->trusted_hF == h_F && st->trusted_hT == hT);
@@ -174,11 +175,11 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         }
         if (isfinite(err)) {
             double fac = 0.9 * pow(err, -expo);
-            h = quantize(h * PYMAX(0.1, fac));
+            h = quantize(h * MAX_KEEP_FIRST(0.1, fac));
         } else {
             h *= 0.25;
         }
-        if (h < 1e-14 * PYMAX(1.0, st->t)) {
+        if (h < 1e-14 * MAX_KEEP_FIRST(1.0, st->t)) {
             dg->h = h;
             return FS_BAIL_COLLAPSE;
         }
@@ -189,18 +190,18 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             fac = 4.0;
         } else {
             double g = 0.9 * pow(err, -expo);
-            g = PYMAX(0.2, g);
-            fac = PYMIN(4.0, g);
+            g = MAX_KEEP_FIRST(0.2, g);
+            fac = MIN_KEEP_FIRST(4.0, g);
         }
         if (h < remaining) {
             double hn = h * fac;
-            st->h_next = quantize(PYMIN(hn, md->h_max));
+            st->h_next = quantize(MIN_KEEP_FIRST(hn, md->h_max));
         } else {
             double allowed = err == 0.0 ? INFINITY : 0.9 * h * pow(err, -expo);
             double cap = 4.0 * st->h_next;
-            double lim = PYMIN(allowed, cap);
-            lim = quantize(PYMIN(lim, md->h_max));
-            st->h_next = PYMAX(st->h_next, lim);
+            double lim = MIN_KEEP_FIRST(allowed, cap);
+            lim = quantize(MIN_KEEP_FIRST(lim, md->h_max));
+            st->h_next = MAX_KEEP_FIRST(st->h_next, lim);
         }
         st->trusted = 1;
         st->trusted_hF = h_F;
@@ -253,7 +254,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             if (fabs(nxt - guess) <= xtol) {
                 if (u > 0.0) {
                     double gx = guess + xtol;
-                    nxt = PYMIN(hi, gx);
+                    nxt = MIN_KEEP_FIRST(hi, gx);
                 } else {
                     nxt = guess;
                 }
@@ -275,7 +276,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     if (failed) {  /* a sub-step failed: retry this step shorter (no progress yet) */
         st->h_next = 0.25 * h;
         st->trusted = 0;
-        if (st->h_next < 1e-14 * PYMAX(1.0, st->t)) {
+        if (st->h_next < 1e-14 * MAX_KEEP_FIRST(1.0, st->t)) {
             dg->h = st->h_next;
             return FS_BAIL_STOP;
         }

@@ -1,5 +1,6 @@
-/* FrogSlider stepper in C99: the port of frogslider_core/stepper_kernel.py (numba), statement
- * for statement (same operation order, so the same floating-point results on the same libm).
+/* FrogSlider stepper in C99. Its numpy reference, frogslider_core/baselines/numpy_stepper.py,
+ * is the same method statement for statement (same operation order, so the same floating-point
+ * results on the same libm; the tests hold the two together).
  *
  * Stick: closed form of the thermal modes + break-away located by Newton/bisection.
  * Slip: exponential Radau IIA collocation (K stages, M modes) with step doubling, trusted single
@@ -84,7 +85,7 @@ typedef struct {
     fs_law law;
 } fs_model;
 
-/* the scalar state (stepper_kernel ST_* layout) */
+/* the scalar state (cstepper.FsState mirrors it; solver/state.py is its JSON form) */
 typedef struct {
     double t, z, u, direction;
     int32_t stuck;

@@ -3,7 +3,8 @@
  * baselines/numpy_stepper.py (_advance_stuck, _advance_open, _locate_crossing). */
 #include "fs_internal.h"
 
-/* closed-form modal amplitudes after time s while stuck (slider._stuck_modes) */
+/* closed-form modal amplitudes after time s while stuck (no friction heat): the exact solution
+ * of a_m' = -lam_m a_m + c_m Bi h_T */
 static void stuck_a(const double *a0, double s, double hT, const fs_model *md, double *out)
 {
     const int M = md->M;
@@ -39,7 +40,7 @@ typedef struct {
 
 static int crossed(const crossing *x, double v)
 {
-    return x->reclose ? v > 0.0 : x->drive > x->Fs * PYMAX(0.0, v);
+    return x->reclose ? v > 0.0 : x->drive > x->Fs * MAX_KEEP_FIRST(0.0, v);
 }
 
 /* First grid index i in 1..Kg at which the crossing holds at s = S i / Kg, or -1: the closed
@@ -99,7 +100,7 @@ static double locate_first(const crossing *x, const double *a, double lo, double
             lo = guess;
         if (hi - lo <= xtol)
             break;
-        double val = x->reclose ? v : PYMAX(0.0, v);
+        double val = x->reclose ? v : MAX_KEEP_FIRST(0.0, v);
         double dv = 0.0;
         for (int m = 0; m < M; m++)
             dv += md->w_p[m] * (md->c[m] * (md->Bi * hT) - md->lam[m] * work[m]);
@@ -117,7 +118,7 @@ static double locate_first(const crossing *x, const double *a, double lo, double
 static int grid_points(double S)
 {
     double kg = ceil(S / 0.005);
-    return (int)PYMIN(512.0, PYMAX(4.0, kg));
+    return (int)MIN_KEEP_FIRST(512.0, MAX_KEEP_FIRST(4.0, kg));
 }
 
 /* The stuck phase (Q = 0): the closed form until the break-away, located on it. Returns 1 if
@@ -188,7 +189,7 @@ int fs_advance_open(fs_state *st, double *a, double remaining, double h_F, doubl
     st->t += s_end;
     st->trusted = 0;  /* a new phase: the step size is estimated again */
     if (closed || !stop) {
-        st->u = PYMAX(0.0, u0 + acc * s_end);
+        st->u = MAX_KEEP_FIRST(0.0, u0 + acc * s_end);
         return 0;
     }
     st->u = 0.0;  /* the stop */
