@@ -193,7 +193,9 @@ def run_tier(pytest_args: list[str], keep: bool = False) -> int:
                         str(repo / "frogslider_core" / "solver" / cstepper.library_names()[0])],
                        env=env, cwd=repo, check=True)
         t_build = time.monotonic() - t0
-        args = pytest_args or [*TESTS, *(f"--deselect={t}" for t in DESELECT)]
+        args = pytest_args if any(not a.startswith("-") and (ROOT / a.split("::")[0]).exists()
+                                  for a in pytest_args) else \
+            [*TESTS, *(f"--deselect={t}" for t in DESELECT), *pytest_args]
         print(f"sanitizer tier: {' '.join(cstepper.SANITIZER_FLAGS)}\n  copy {repo}, "
               f"reports to {logs}\n  pytest {' '.join(args)}", flush=True)
         rc = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args],
@@ -213,8 +215,9 @@ def run_tier(pytest_args: list[str], keep: bool = False) -> int:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], epilog=f"Any other argument goes to pytest (default: "
-        f"{' '.join(TESTS)}, without the tests under wine).")
+        description=__doc__.splitlines()[0], epilog=f"Any other argument goes to pytest, after "
+        f"the tier's tests ({' '.join(TESTS)}, without the tests under wine) unless it names "
+        f"tests itself.")
     ap.add_argument("--keep", action="store_true", help="keep the copy and the log folder")
     args, pytest_args = ap.parse_known_args(argv)
     return run_tier(pytest_args, keep=args.keep)

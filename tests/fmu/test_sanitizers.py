@@ -19,9 +19,9 @@ import pytest
 
 from frogslider_core.solver import cstepper
 from frogslider_core.tools import doctor, sanitizers
+from test_isolation import CYCLES, CYCLES_CODE, RESULT, WARMUP
 
 FAULTS = Path(__file__).resolve().parent / "native" / "sanitizer_faults.c"
-CYCLES = 300
 TIER_ONLY = pytest.mark.skipif(not sanitizers.enabled(), reason="the sanitized build only "
                                "(FROGSLIDER_SANITIZE=1: python -m frogslider_core.tools.sanitizers)")
 
@@ -79,48 +79,31 @@ def test_the_tier_runs_sanitized_code(fmu_path, tmp_path):
         assert any(n.startswith("libasan.so") for n in needed), (name, needed)
 
 
-LEAK_CODE = r"""
-import sys
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-ud = extract(sys.argv[1], sys.argv[2])
-md = read_model_description(ud)
-s = FMU2Slave(guid=md.guid, unzipDirectory=ud, modelIdentifier="FrogSlider", instanceName="leak")
-for i in range(int(sys.argv[3])):
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    s.doStep(0.0, 0.05)
-    s.terminate()
-    s.fmi2FreeInstance(s.component)   # (fmpy's freeInstance also unloads the library)
-print("cycles", i + 1, flush=True)
-"""
-
-
 @TIER_ONLY
 def test_no_leak_in_the_projects_c_over_300_instantiate_free_cycles(fmu_path, tmp_path):
-    """LeakSanitizer at the exit of a Python host after 300 instantiate .. doStep .. free cycles:
-    no leak whose stack passes through the project's C (the shim, the stepper), and none that
-    grows with the cycles (a per-cycle leak shows as one stack with >= 300 objects). What
-    lsan.supp holds back is pythonfmu's constructor (~660 B per instantiation)."""
+    """LeakSanitizer at the exit of a Python host after test_isolation's cycles (300 instantiate
+    .. doStep .. free, then 200 instantiate .. free): no leak whose stack passes through the
+    project's C (the shim, the stepper), and none that grows with the cycles (a per-cycle leak
+    shows as one stack with >= 300 objects). What lsan.supp holds back is pythonfmu's
+    constructor (~660 B per instantiation)."""
     logs = tmp_path / "lsan"
     env = sanitizers.environment(logs, leaks=True)
     env["PYTHONMALLOC"] = "malloc"
-    r = subprocess.run([sys.executable, "-c", LEAK_CODE, str(fmu_path), str(tmp_path / "ud"),
-                        str(CYCLES)], env=env, capture_output=True, text=True, timeout=600)
-    assert f"cycles {CYCLES}" in r.stdout, r.stderr[-3000:]
+    code = CYCLES_CODE.format(fmu=str(fmu_path), tmp=str(tmp_path / "ud"), cycles=CYCLES,
+                              warmup=WARMUP, result=RESULT)
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert RESULT in r.stdout, r.stderr[-3000:]
     found = sanitizers.reports(logs)
     assert len(found) == 1, [p.name for p in logs.iterdir()]
     report = found[0].read_text()
     assert "ERROR: LeakSanitizer" in report or "Suppressions used" in report, report[:3000]
     leaks = sanitizers.leaks(report)
     held = sanitizers.suppressed(report)
-    print(f"\nLeakSanitizer after {CYCLES} cycles: {sum(k.bytes for k in leaks)} B in "
-          f"{sum(k.objects for k in leaks)} objects reported (none in the project's C: "
-          f"{sum(k.bytes for k in leaks if k.in_project_c)} B); suppressed: "
-          + ", ".join(f"{t} {b} B in {n} objects ({b / CYCLES:.0f} B per cycle)"
-                      for t, (n, b) in held.items()))
+    print(f"\nLeakSanitizer after the cycles: {sum(k.bytes for k in leaks)} B in "
+          f"{sum(k.objects for k in leaks)} objects reported, "
+          f"{sum(k.bytes for k in leaks if k.in_project_c)} B of them through the project's C; "
+          "suppressed: " + ", ".join(f"{t} {b} B in {n} objects" for t, (n, b) in held.items()))
     ours = [k for k in leaks if k.in_project_c]
     assert not ours, "\n\n".join("\n".join(k.frames) for k in ours)
     growing = [k for k in leaks if k.objects >= CYCLES]
@@ -129,3 +112,20 @@ def test_no_leak_in_the_projects_c_over_300_instantiate_free_cycles(fmu_path, tm
     # the suppression matched what it is there for, and nothing else is held back
     assert set(held) == {"leak:PySlaveInstance::PySlaveInstance"}, held
     assert held["leak:PySlaveInstance::PySlaveInstance"][0] >= CYCLES
+
+
+def test_child_processes_keep_the_sanitizer_preload(monkeypatch):
+    """The doctor's probes and the C hosts' environment strip LD_PRELOAD but keep the sanitizer
+    runtime, first: a sanitized FMU or host does not start without it ("ASan runtime does not
+    come first")."""
+    asan, ubsan = "/usr/lib/x86_64-linux-gnu/libasan.so.8", "/usr/lib/x86_64-linux-gnu/libubsan.so.1"
+    helper = f"/tmp/logs/{sanitizers.LOG_HELPER_SO}"
+    monkeypatch.setenv("LD_PRELOAD", f"{asan} {ubsan}:{helper} /opt/other/libfoo.so")
+    assert sanitizers.preloaded() == [asan, ubsan, helper]
+    assert doctor._clean_env()["LD_PRELOAD"] == f"{asan} {ubsan} {helper}"
+    embedded = doctor.embedded_environment()
+    if embedded is not None:  # a shared libpython: after the runtime
+        assert embedded["LD_PRELOAD"].split()[:3] == [asan, ubsan, helper]
+        assert "libpython" in embedded["LD_PRELOAD"].split()[3]
+    monkeypatch.setenv("LD_PRELOAD", "/opt/other/libfoo.so")
+    assert sanitizers.preloaded() == [] and "LD_PRELOAD" not in doctor._clean_env()
