@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from frogslider_core.solver.cstepper import sanitizer_flags
+from frogslider_core.solver.cstepper import compiler_env, sanitizer_flags
 
 SOURCE = Path(__file__).resolve().parent / "fmi2_status_shim.c"
 
@@ -47,7 +47,7 @@ def compile_c(target: str, sources: list[Path], out: Path, shared: bool = True,
         flags = [f for f in flags if f not in ("-shared", "-fPIC", "-fvisibility=hidden")]
     subprocess.run([cc, *flags, *sanitizer_flags(target), *(extra or []), "-o", str(out),
                     *map(str, sources), *libs],
-                   check=True, capture_output=True, text=True)
+                   check=True, capture_output=True, text=True, env=compiler_env())
     return out
 
 

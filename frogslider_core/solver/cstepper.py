@@ -254,6 +254,12 @@ def sanitizer_flags(target: str) -> list[str]:
     return list(SANITIZER_FLAGS) if sanitized() and target == "linux64" else []
 
 
+def compiler_env() -> dict:
+    """The environment the compilers run in: this one without LD_PRELOAD (under the sanitizer
+    tier it holds the ASan runtime, which only slows gcc down)."""
+    return {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+
+
 def build_library(out_path, target: str = "linux64", cc: str | None = None) -> Path:
     """Compile csrc/*.c into the shared library ``out_path`` for ``target`` (linux64: gcc,
     win64: x86_64-w64-mingw32-gcc; ``cc`` overrides), sanitized where ``sanitized()``. Raises
@@ -265,7 +271,7 @@ def build_library(out_path, target: str = "linux64", cc: str | None = None) -> P
     cmd = [cc or COMPILERS[target], *FLAGS[target], *sanitizer_flags(target), "-o", str(out),
            *(str(CSRC / s) for s in SOURCES), "-lm"]
     try:
-        r = subprocess.run(cmd, capture_output=True, text=True)
+        r = subprocess.run(cmd, capture_output=True, text=True, env=compiler_env())
     except FileNotFoundError:
         raise RuntimeError(f"compiler {cmd[0]!r} not found (target {target})") from None
     if r.returncode != 0:

@@ -164,9 +164,11 @@ def leaks(report: str) -> list[Leak]:
 
 
 def suppressed(report: str) -> dict[str, tuple[int, int]]:
-    """What the suppressions held back (print_suppressions=1): {template: (objects, bytes)}."""
+    """What the suppressions held back (print_suppressions=1): {pattern: (objects, bytes)}, the
+    pattern without its "leak:"."""
     out = {}
-    for m in re.finditer(r"^\s*(\d+)\s+(\d+)\s+(leak:\S+)\s*$", report, re.M):
+    table = report.partition("Suppressions used:")[2].split("-----")[0]
+    for m in re.finditer(r"^\s*(\d+)\s+(\d+)\s+(\S.*?)\s*$", table, re.M):
         out[m.group(3)] = (int(m.group(1)), int(m.group(2)))
     return out
 

@@ -63,18 +63,19 @@ for i in range({cycles}):
         rss_at[i + 1] = rss()
 # instantiate -> free, warm
 times = []
-for i in range(200):
+for i in range({timed}):
     t = time.perf_counter()
     s.instantiate()
     s.fmi2FreeInstance(s.component)
     times.append(time.perf_counter() - t)
 print({result!r} + json.dumps({{"rss": rss_at, "paths": paths[:5], "n_path_changes": len(paths),
       "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-      "inst_free_median": statistics.median(times), "inst_free_min": min(times),
-      "inst_free_p90": sorted(times)[int(0.9 * len(times))]}}))
+      "inst_free_median": statistics.median(times) if times else None,
+      "inst_free_min": min(times, default=None),
+      "inst_free_p90": sorted(times)[int(0.9 * len(times))] if times else None}}))
 """
 
-CYCLES, WARMUP = 300, 50
+CYCLES, WARMUP, TIMED = 300, 50, 200
 # the sanitized build (docs/sanitizers.md) holds freed memory in ASan's quarantine, pads every
 # block with redzones and runs 2-3 times slower: resident memory and times mean nothing there
 NOT_UNDER_SANITIZERS = pytest.mark.skipif(
@@ -85,7 +86,7 @@ NOT_UNDER_SANITIZERS = pytest.mark.skipif(
 @pytest.fixture(scope="module")
 def cycles(fmu_path, tmp_path_factory):
     code = CYCLES_CODE.format(fmu=str(fmu_path), tmp=str(tmp_path_factory.mktemp("cycles")),
-                              cycles=CYCLES, warmup=WARMUP, result=RESULT)
+                              cycles=CYCLES, warmup=WARMUP, timed=TIMED, result=RESULT)
     r = run_child(code)
     rss = {int(k): v for k, v in r["rss"].items()}
     r["growth_per_cycle"] = (rss[CYCLES] - rss[WARMUP]) / (CYCLES - WARMUP)

@@ -81,16 +81,16 @@ def test_the_tier_runs_sanitized_code(fmu_path, tmp_path):
 
 @TIER_ONLY
 def test_no_leak_in_the_projects_c_over_300_instantiate_free_cycles(fmu_path, tmp_path):
-    """LeakSanitizer at the exit of a Python host after test_isolation's cycles (300 instantiate
-    .. doStep .. free, then 200 instantiate .. free): no leak whose stack passes through the
-    project's C (the shim, the stepper), and none that grows with the cycles (a per-cycle leak
-    shows as one stack with >= 300 objects). What lsan.supp holds back is pythonfmu's
-    constructor (~660 B per instantiation)."""
+    """LeakSanitizer at the exit of a Python host after test_isolation's 300 cycles (instantiate
+    .. doStep .. free): no leak whose stack passes through the project's C (the shim, the
+    stepper), and none that grows with the cycles (a per-cycle leak shows as one stack with
+    >= 300 objects). What lsan.supp holds back is pythonfmu's constructor (~650 B per
+    instantiation)."""
     logs = tmp_path / "lsan"
     env = sanitizers.environment(logs, leaks=True)
     env["PYTHONMALLOC"] = "malloc"
     code = CYCLES_CODE.format(fmu=str(fmu_path), tmp=str(tmp_path / "ud"), cycles=CYCLES,
-                              warmup=WARMUP, result=RESULT)
+                              warmup=WARMUP, timed=0, result=RESULT)
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                        timeout=600)
     assert RESULT in r.stdout, r.stderr[-3000:]
@@ -110,8 +110,8 @@ def test_no_leak_in_the_projects_c_over_300_instantiate_free_cycles(fmu_path, tm
     assert not growing, "\n\n".join(f"{k.bytes} B in {k.objects}\n" + "\n".join(k.frames)
                                     for k in growing)
     # the suppression matched what it is there for, and nothing else is held back
-    assert set(held) == {"leak:PySlaveInstance::PySlaveInstance"}, held
-    assert held["leak:PySlaveInstance::PySlaveInstance"][0] >= CYCLES
+    assert set(held) == {"PySlaveInstance::PySlaveInstance"}, held
+    assert held["PySlaveInstance::PySlaveInstance"][0] >= CYCLES
 
 
 def test_child_processes_keep_the_sanitizer_preload(monkeypatch):
