@@ -1,6 +1,5 @@
 /* FrogSlider stepper in C99. Its numpy reference, frogslider_core/baselines/numpy_stepper.py,
- * is the same method statement for statement (same operation order, so the same floating-point
- * results on the same libm; the tests hold the two together).
+ * is the same method statement for statement (the tests hold the two together to round-off).
  *
  * Stick: closed form of the thermal modes + break-away located by Newton/bisection.
  * Slip: exponential Radau IIA collocation (K stages, M modes) with step doubling, trusted single
