@@ -69,14 +69,13 @@ def test_the_control_reports_nothing(faults, tmp_path):
 def test_the_tier_runs_sanitized_code(fmu_path, tmp_path):
     maps = Path("/proc/self/maps").read_text()
     assert "libasan.so" in maps and "libubsan.so" in maps
-    lib = Path(cstepper.load()._name)
-    assert "libasan.so.8" in " ".join(doctor.elf_dynamic(lib)[0]), lib
     with zipfile.ZipFile(fmu_path) as z:
         z.extractall(tmp_path)
-    for name in ("binaries/linux64/FrogSlider.so",
-                 "resources/frogslider_fmu/frogslider_core/solver/fsstep-linux64.so"):
-        needed, _ = doctor.elf_dynamic(tmp_path / name)
-        assert any(n.startswith("libasan.so") for n in needed), (name, needed)
+    # the stepper this process loaded, the FMU's shim and the FMU's stepper
+    for lib in (Path(cstepper.load()._name), tmp_path / "binaries/linux64/FrogSlider.so",
+                tmp_path / "resources/frogslider_fmu/frogslider_core/solver/fsstep-linux64.so"):
+        needed, _ = doctor.elf_dynamic(lib)
+        assert any(n.startswith("libasan.so") for n in needed), (lib, needed)
 
 
 @TIER_ONLY
