@@ -22,6 +22,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -222,6 +223,8 @@ def main(argv=None) -> int:
         f"tests itself.")
     ap.add_argument("--keep", action="store_true", help="keep the copy and the log folder")
     args, pytest_args = ap.parse_known_args(argv)
+    # a CI timeout's SIGTERM: stop pytest and remove the copy (the finally clauses run)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     return run_tier(pytest_args, keep=args.keep)
 
 
