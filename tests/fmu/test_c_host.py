@@ -20,7 +20,6 @@ to a clean exit in every call sequence, under that malloc stress too.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sysconfig
 import threading
@@ -31,7 +30,8 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
-from frogslider_core.tools import doctor
+from conftest import native_build as native
+from frogslider_core.tools import doctor, sanitizers
 
 HERE = Path(__file__).resolve().parent / "c_host"
 RUNS = 100
@@ -58,13 +58,9 @@ def embedded_python_env() -> dict:
 
 
 def compile_c(src: Path, out: Path, shared=False) -> Path:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
+    if native.compiler("linux64") is None:
         pytest.skip("no C compiler (gcc)")
-    flags = ["-shared", "-fPIC", "-fvisibility=hidden"] if shared else []
-    subprocess.run([cc, "-O2", "-Wall", *flags, "-o", str(out), str(src), "-ldl", "-lpthread"],
-                   check=True, capture_output=True, text=True)
-    return out
+    return native.compile_c("linux64", [src], out, shared=shared)  # sanitized under the switch
 
 
 @pytest.fixture(scope="module")
@@ -87,12 +83,14 @@ def fmpy_zdot(fmu_path):
 # compute wrongly on some processors without them). They choose numpy's BLAS kernel, so without
 # them the last bits differ from fmpy's run in this process; they are no Python set-up.
 MACHINE_BLAS = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+# under the sanitizer tier, the runtime preload and the report options (no Python set-up either)
+SANITIZER = sanitizers.kept()
 
 
 def empty_env(home: Path, **extra) -> dict:
     """What a C/C++ master started from a desktop has: no LD_PRELOAD, PYTHONHOME or PYTHONPATH,
     and only the system's folders on PATH."""
-    return {"PATH": "/usr/bin:/bin", "HOME": str(home), **MACHINE_BLAS, **extra}
+    return {"PATH": "/usr/bin:/bin", "HOME": str(home), **MACHINE_BLAS, **SANITIZER, **extra}
 
 
 def run(host, unzipdir, *args, extra_env=None, env=None, timeout=120):

@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
-from frogslider_core.tools import doctor
+from conftest import native_build as native
+from frogslider_core.tools import doctor, sanitizers
 
 ROOT = Path(__file__).resolve().parents[2]
 HOST_SRC = Path(__file__).resolve().parent / "c_host" / "host.c"
@@ -37,13 +38,10 @@ if doctor.embedded_environment() is None:
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
+    if native.compiler("linux64") is None:
         pytest.skip("no C compiler (gcc)")
     out = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run([cc, "-O2", "-Wall", "-o", str(out), str(HOST_SRC), "-ldl", "-lpthread"],
-                   check=True, capture_output=True, text=True)
-    return out
+    return native.compile_c("linux64", [HOST_SRC], out, shared=False)  # sanitized under the switch
 
 
 def make_python(where: Path, with_numpy: bool, pth: str = "") -> Path:
@@ -65,10 +63,12 @@ def make_python(where: Path, with_numpy: bool, pth: str = "") -> Path:
 # compute wrongly on some processors without them). They choose numpy's BLAS kernel, so without
 # them the last bits differ from fmpy's run in this process; they are no Python set-up.
 MACHINE_BLAS = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+# under the sanitizer tier, the runtime preload and the report options (no Python set-up either)
+SANITIZER = sanitizers.kept()
 
 
 def empty_env(home: Path, path: str = "/usr/bin:/bin", **extra) -> dict:
-    return {"PATH": path, "HOME": str(home), **MACHINE_BLAS, **extra}
+    return {"PATH": path, "HOME": str(home), **MACHINE_BLAS, **SANITIZER, **extra}
 
 
 def run(host, unzipdir, env, *args, timeout=120):
