@@ -472,7 +472,8 @@ static int load(Candidate* c) {
     }
     /* never unloaded (h and the global reference are kept): the interpreter lives until exit */
     if (!isinit()) {
-        wchar_t* name = decode(c->exe, NULL);  /* kept: Python holds on to it */
+        static wchar_t* name = NULL;  /* kept for the process (Python may hold on to it) */
+        name = decode(c->exe, NULL);
         if (name) setname(name);
     }
     return 1;

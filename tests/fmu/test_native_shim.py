@@ -23,6 +23,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
 
 from conftest import ROOT, native_build as build
 from frogslider_core import FrogSlider
+from frogslider_core.tools import sanitizers
 
 NATIVE = Path(__file__).resolve().parent / "native"
 
@@ -122,7 +123,7 @@ def test_python_finder_native(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     log = tmp_path / "program_name.txt"
-    base = {"HOME": str(tmp_path), "FS_STANDIN_LOG": str(log)}
+    base = {"HOME": str(tmp_path), "FS_STANDIN_LOG": str(log), **sanitizers.kept()}
     ok, st, msg = finder(host, str(tmp_path / "fmu.so"), {**base, "PATH": str(empty)})
     assert (ok, st) == (0, 3)
     assert msg.startswith("fmu: no Python with the FMU's requirements found: FROGSLIDER_PYTHON "
