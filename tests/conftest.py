@@ -75,6 +75,17 @@ def si_fmu_path(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory, "si", "FrogSliderSI")
 
 
+@pytest.fixture(scope="session")
+def si_fmu_path(tmp_path_factory) -> Path:
+    """The SI FMU (FrogSliderSI), built once per session like ``fmu_path``."""
+    out = tmp_path_factory.mktemp("fmu_si")
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "si", "--out",
+                    str(out)], check=True, capture_output=True)
+    fmu = out / "FrogSliderSI.fmu"
+    assert fmu.is_file()
+    return fmu
+
+
 def cache_dir() -> Path:
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "frogslider" / "test-references"

@@ -30,16 +30,29 @@ class Model(Slave):
         return PlateSI(**{n: values[n] for n in _PARAMS})
 
     def check_parameters(self, values: dict) -> str | None:
+        """Each SI value on its own (fmi2SetReal); their combination is make_core's."""
         try:
-            self._plate_of(values).parameters()
+            self._plate_of(values)
         except ValueError as e:
             return str(e)
         return None
 
     def make_core(self, values: dict) -> FrogSlider:
-        self._plate = plate = self._plate_of(values)
+        """The core of the SI parameters together (fmi2ExitInitializationMode): ValueError naming
+        the SI parameters and the derived quantity that overflows or underflows (PlateSI), or
+        the tau parameters they make when the core refuses those."""
+        plate = self._plate_of(values)
+        params = plate.parameters()
         opts = {"tol": self._tolerance} if self._tolerance else {}
-        return FrogSlider(plate.parameters(), options=SolverOptions(**opts))
+        try:
+            core = FrogSlider(params, options=SolverOptions(**opts))
+        except (ValueError, ArithmeticError) as e:
+            raise ValueError(f"the SI parameters make Bi = {params.Bi:.6g}, gamma = "
+                             f"{params.gamma:.6g}, eps1 = {params.eps1:.6g}, v_s = "
+                             f"{params.v_s:.6g}, f_v = {params.f_v:.6g}, z0 = {params.z0:.6g} "
+                             f"in tau: {e}") from None
+        self._plate = plate
+        return core
 
     def advance(self, core: FrogSlider, dt: float) -> None:
         p, v = self._plate, self.values

@@ -86,7 +86,17 @@ else:
 
         @staticmethod
         def _fmu_state_to_bytes(state):
-            return state.to_bytes()
+            # never raises (fmi2Fatal), always bytes (pythonfmu takes PyBytes_Size unchecked);
+            # a state that cannot be written serializes as rejected: 0x00 + the reason
+            try:
+                data = state.to_bytes()
+                if type(data) is bytes and data:
+                    return data
+                why = f"the state serialized to {{type(data).__name__}}"
+            except BaseException as e:  # noqa: BLE001
+                why = f"{{type(e).__name__}}"
+            return b"\\x00fmi2SerializeFMUstate: the state could not be serialized (" + \\
+                why.encode("ascii", "replace") + b")"
 
         @staticmethod
         def _fmu_state_from_bytes(data):

@@ -3,7 +3,11 @@
 pythonfmu 0.7 turns a Python exception into fmi2Fatal and leaves the embedded interpreter broken
 (later calls crash the host), and a do_step returning False only means fmi2Discard. So no call
 here ever raises: a problem is logged with status fmi2Error and the call returns normally; the
-native status shim (fmu_src/native) returns the worst status logged during the call. The call
+native status shim (fmu_src/native) returns the worst status logged during the call. The checks
+below report what they foresee; every entry point pythonfmu calls (fmi.never_raise, applied to
+``Slave`` and to every subclass) also turns any exception nobody foresaw -- OverflowError,
+ZeroDivisionError, MemoryError, RecursionError, KeyboardInterrupt, SystemExit, anything -- into
+fmi2Error naming the call and its values, with the instance put back as it was. The call
 order (the FMI state machine), the time of each doStep and the FMU-state handles are checked by
 the shim; what is checked here is what only the model knows: values, units, ranges, states.
 
@@ -15,6 +19,14 @@ A model subclasses ``Slave`` with ``VARIABLES`` (fmi.variables.Var) and implemen
 ``check_parameters(values) -> error or None``, ``make_core(values)``, ``advance(core, dt)`` and
 ``outputs(core) -> dict``; the core is a ``frogslider_core.FrogSlider`` (time, get_state,
 set_state; on an error it keeps its state and it never commits a non-finite one).
+
+Where a parameter is checked (the FMU's contract): fmi2SetReal checks each value on its own
+(finite, its declared range, what the model's ``check_parameters`` says of it); a model whose
+parameters are only bad together (FrogSliderSI: the derived tau parameters overflow) says so at
+fmi2ExitInitializationMode (``make_core`` raises ValueError naming the parameters and the derived
+quantity), which is then fmi2Error and leaves the instance in initialization mode, unchanged: the
+master may set other values and call it again. So the order in which a master sets parameters
+never matters. Whatever is accepted maps to finite core parameters with finite outputs.
 """
 from __future__ import annotations
 
@@ -27,6 +39,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
+from .never_raise import guard
 from ..frogslider_core.solver import state as core_state
 from ..frogslider_core.solver.stepper import H_MAX
 
@@ -145,12 +158,18 @@ class Slave(Fmi2Slave):
                 getter=self._getter(v), setter=None if v.causality == "output" else
                 (lambda x, _n=v.name: None)))  # writes go through set_real (all or nothing)
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        guard(cls)  # a model's own entry points never raise either
+
     # ---------------------------------------------------------------- declarations
     def declared_variables(self):
         """The variables of this instance (a lean scene FMU exposes fewer)."""
         return self.VARIABLES
 
     def to_xml(self, model_options=None):
+        if self.__dict__.get("_broken"):  # at build time: fail loudly
+            raise RuntimeError(self._broken)
         root = super().to_xml(model_options or {})
         # class attributes: Fmi2Slave.__init__ sets instance attributes of these names to None
         return fv.complete(root, self.variables, type(self).license, type(self).copyright)
@@ -183,6 +202,24 @@ class Slave(Fmi2Slave):
     def fail(self, msg: str) -> None:
         """Report an error without raising; returns None."""
         self.log(msg, Fmi2Status.error)
+
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """pythonfmu's log, with a message its native side can always encode (a str without lone
+        surrogates: it reads ``msg`` as strict UTF-8 without checking)."""
+        msg = str(msg)
+        try:
+            msg.encode("utf-8")
+        except UnicodeEncodeError:
+            msg = msg.encode("utf-8", "backslashreplace").decode("utf-8")
+        super().log(msg, status, category)
+
+    def _get_log_queue(self):
+        return self.__dict__.setdefault("log_queue", [])
+
+    @staticmethod
+    def rejected_state(reason: str) -> "RejectedState":
+        """What fmi2GetFMUstate returns when it fails (the shim frees it)."""
+        return RejectedState(reason)
 
     def _names(self, vrs):
         return [self.vars[v].name if v in self.vars else f"#{v}" for v in vrs]
@@ -400,3 +437,6 @@ class Slave(Fmi2Slave):
             return self.fail(f"fmi2SetFMUstate: state rejected: {e}")
         self.values, self._t0, self._tolerance = values, float(t0), tol
         self._core, self._cache = core, None
+
+
+guard(Slave)

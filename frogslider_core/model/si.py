@@ -43,6 +43,7 @@ Everything here is plain floats (no numpy): an FMU adapter can call it per step.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field, fields
 
 from .parameters import Parameters
@@ -53,6 +54,8 @@ F_C_DEFAULT = 0.045384
 F_S_DEFAULT = 0.046685
 #: 20 v* of the default plate (v* = a_th/L = 5.9e-6/0.01 m/s): SPEC §7's v_s = 20 in m/s
 V_S_DEFAULT = 20.0 * 5.9e-6 / 0.01
+
+_TINY, _HUGE = sys.float_info.min, sys.float_info.max  # the normal doubles
 
 #: name -> (unit, meaning) of every SPEC §10 variable of the SI FMU
 UNITS = {
@@ -185,10 +188,48 @@ class PlateSI:
         return 2.0 * self.P_star * self.t_star ** 2 * self.A / (self.M * self.L)
 
     def parameters(self) -> Parameters:
-        """The tau model's parameters; m0 = 1 (the drive is all in h_F, see ``h_F``)."""
-        return Parameters(Bi=self.Bi, gamma=self.gamma, eps1=self.eps1, m0=1.0, f_c=self.f_c,
-                          f_s=self.f_s, v_s=self.v_s / self.v_star, f_v=self.f_v * self.v_star,
-                          z0=self.x0 / self.L)
+        """The tau model's parameters; m0 = 1 (the drive is all in h_F, see ``h_F``).
+
+        Every SI value may be valid on its own and the map still fail together: a ValueError
+        names the SI parameters and the derived quantity (a scale of (8), a group of (9)-(10) or
+        a tau parameter) that overflows or underflows, e.g. ``L = 0.01 m, a_th = 1e-300 m^2/s
+        make t*^2 = (L^2/a_th)^2 > 1.8e308 s^2: it overflows``. What it returns is finite, and
+        every positive quantity a normal double (>= 2.2e-308: no silent flush to 0)."""
+        d = self._derived
+        t_star = d("t*", "L^2/a_th", " s", ("L", "a_th"), lambda: self.t_star)
+        v_star = d("v*", "a_th/L", " m/s", ("L", "a_th"), lambda: self.v_star)
+        d("P*", "T0 E alpha_th/(1 - 2 nu)", " Pa", ("E", "alpha_th", "nu"), lambda: self.P_star)
+        d("2 A P*", "2 A T0 E alpha_th/(1 - 2 nu)", " N", ("A", "E", "alpha_th", "nu"),
+          lambda: self.F_star)  # the unit of the drive and of the friction force
+        Bi = d("Bi", "L h_c/k_th", "", ("L", "h_c", "k_th"), lambda: self.Bi)
+        gamma = d("gamma", "E alpha_th a_th/((1 - 2 nu) k_th)", "",
+                  ("E", "alpha_th", "a_th", "nu", "k_th"), lambda: self.gamma)
+        d("t*^2", "(L^2/a_th)^2", " s^2", ("L", "a_th"), lambda: t_star ** 2)
+        eps1 = d("eps1", "2 P* t*^2 A/(M L)", "", ("E", "alpha_th", "nu", "L", "a_th", "A", "M"),
+                 lambda: self.eps1)
+        v_s = d("v_s/v*", "v_s L/a_th", "", ("v_s", "L", "a_th"), lambda: self.v_s / v_star)
+        f_v = d("f_v v*", "f_v a_th/L", "", ("f_v", "L", "a_th"), lambda: self.f_v * v_star,
+                zero_ok=self.f_v == 0.0)
+        z0 = d("z0", "x0/L", "", ("x0", "L"), lambda: self.x0 / self.L, zero_ok=self.x0 == 0.0)
+        return Parameters(Bi=Bi, gamma=gamma, eps1=eps1, m0=1.0, f_c=self.f_c, f_s=self.f_s,
+                          v_s=v_s, f_v=f_v, z0=z0)
+
+    def _derived(self, symbol: str, formula: str, unit: str, uses, compute, zero_ok=False):
+        """``compute()`` if it is a finite double with |x| >= 2.2e-308 (or 0 where ``zero_ok``:
+        a factor is exactly 0); else ValueError naming ``uses``, the quantity and its formula.
+        (Float ``**`` raises OverflowError where a product gives inf: both are caught.)"""
+        try:
+            x = compute()
+        except (OverflowError, ZeroDivisionError):
+            x = math.inf
+        ax = abs(x)
+        if ax <= _HUGE and (ax >= _TINY or (ax == 0.0 and zero_ok)):
+            return x
+        given = ", ".join(f"{n} = {getattr(self, n)!r}{_label(n)[1]}" for n in uses)
+        how = (f"> {_HUGE:.2g}{unit}: it overflows" if not ax <= _HUGE else
+               f"{'= 0' if ax == 0.0 else f'= {x:.3g}'}{unit}, below {_TINY:.2g}: it underflows")
+        raise ValueError(f"{given} make {symbol} = {formula} {how} (not representable: no tau "
+                         f"model for these SI parameters together)")
 
     # ------------------------------------------------------------ inputs, time, outputs
     def h_F(self, F: float) -> float:

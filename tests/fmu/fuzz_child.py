@@ -1,4 +1,5 @@
-"""One random FMI 2.0 call sequence against the FrogSlider FMU, in a process of its own.
+"""One random FMI 2.0 call sequence against a FrogSlider FMU (FrogSlider or FrogSliderSI: the
+model description says which), in a process of its own.
 
     python tests/fmu/fuzz_child.py FMU SEED N_CALLS
 
@@ -17,9 +18,9 @@ The oracles checked here (tests/fmu/test_fuzz_fmi.py asserts them over all seque
   so a failed doStep that reached the model legitimately sets it to fmi2Error, and the checksum
   over it) -- only when the call was an fmi2DoStep;
 - unusable_after_error: after an fmi2Error, in step mode, fmi2DoStep(lastSuccessfulTime, 0.01)
-  with h_F = h_T = 1 works (fmi2OK; for an instance that accepted extreme values or a damaged
-  state, an error from the model is accepted, a rejection by the state machine or the time check
-  never); the state is then put back with fmi2SetFMUstate and must serialize to the same bytes;
+  with the usual inputs (h_F = h_T = 1; F = 9.31e4 N, T_amb = 298.15 K) works (fmi2OK; for an
+  instance that accepted extreme values or a damaged state, an error from the model is accepted,
+  a rejection by the state machine or the time check never); the state is then put back with fmi2SetFMUstate and must serialize to the same bytes;
 - illegal_call_ok / legal_call_rejected: the FMI 2.0 co-simulation call order, as tracked here;
 - time_mismatch: fmi2GetRealStatus(fmi2LastSuccessfulTime) is the tracked last successful time;
 - param_after_init_ok: a parameter set in step mode is fmi2Error;
@@ -58,13 +59,26 @@ MASK = {
     "getStatus": {STEP, TERM}, "getFMUstate": ANY, "setFMUstate": ANY, "freeFMUstate": ANY,
     "serialize": ANY, "deserialize": ANY,
 }
-SANE = {"Bi": [5.0, 1.0, 20.0], "gamma": [1.87, 0.0, 3.0], "eps1": [800.0, 400.0, 586.5, 0.0],
+# per model: the sane values of the parameters and the inputs (the first of each input is what
+# the usability check sets); any other value drawn is "exotic"
+SANE_TAU_INPUT = [1.0, 0.5, 0.0, -1.0, 2.0, 5e-324, 1.5]
+SANE = {
+    "FrogSlider": {
+        "Bi": [5.0, 1.0, 20.0], "gamma": [1.87, 0.0, 3.0], "eps1": [800.0, 400.0, 586.5, 0.0],
         "m0": [0.14, 0.2, -0.14], "f_c": [0.045384, 0.0], "f_s": [0.046685, 0.0],
-        "v_s": [20.0, 5.0], "f_v": [0.0, 0.1], "z0": [0.0, 1.0, -3.0]}
-SANE_INPUT = [1.0, 0.5, 0.0, -1.0, 2.0, 5e-324, 1.5]
+        "v_s": [20.0, 5.0], "f_v": [0.0, 0.1], "z0": [0.0, 1.0, -3.0],
+        "h_F": SANE_TAU_INPUT, "h_T": SANE_TAU_INPUT},
+    "FrogSliderSI": {  # the default steel plate, the paper's mass, a few other plates
+        "L": [0.01, 0.02, 0.005], "E": [1.9e11, 2.1e11, 7e10], "nu": [0.3, 0.0, 0.25],
+        "alpha_th": [1.4e-5, 1.2e-5, 2.3e-5], "k_th": [21.0, 50.0, 15.0],
+        "a_th": [5.9e-6, 1.2e-5, 9.7e-5], "h_c": [10500.0, 1000.0, 5e4],
+        "M": [1.57, 2.388e7, 10.0], "A": [0.01, 0.02], "T_ref": [293.15, 300.0, 350.0],
+        "f_c": [0.045384, 0.0], "f_s": [0.046685, 0.0], "v_s": [0.0118, 0.003],
+        "f_v": [0.0, 170.0], "x0": [0.0, 0.01, -0.03],
+        "F": [9.31e4, 5e4, 0.0, -9.31e4, 1.2e5], "T_amb": [298.15, 293.15, 290.0, 310.0]},
+}
 EXTREME = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 0.0, -1.0, -5e-324, 1e300,
            -1e300, 1e6, -1e6, 1e-300]
-INPUTS = ("h_F", "h_T")
 NORMAL_STEPS = [0.05, 0.05, 0.01, 1e-4, 0.5, 2.0, 10.0, 0.0]
 BAD_STEPS = [-0.1, -5e-324, math.nan, math.inf, -math.inf]
 HUGE_STEP = 1e6
@@ -109,41 +123,41 @@ class Handle:
         self.poison = poison   # the damage variant, when fmi2SetFMUstate must reject it
 
 
-class Fuzzer:
-    def __init__(self, fmu, seed, n_calls):
+class Harness:
+    """An FMU driven through its raw C functions (``FMU2Slave.dll``, whose prototypes fmpy sets):
+    the model description, a logger that keeps the running call's messages, a watchdog thread
+    (a call > CALL_TIMEOUT: it prints ``result()`` with the hung call after RESULT_PREFIX and
+    leaves with ``os._exit(3)``), timed calls and serialized FMU states. The Fuzzer here and
+    tests/fmu/param_child.py build on it."""
+
+    def __init__(self, fmu):
         from fmpy import extract, read_model_description
-        self.seed, self.n_calls = seed, n_calls
-        self.rng = random.Random(seed)
         if os.path.isdir(fmu):
             self.unzipdir = fmu
         else:
             import tempfile
             self.unzipdir = extract(fmu, tempfile.mkdtemp(prefix="fuzz_"))
         self.md = read_model_description(self.unzipdir)
+        self.model = self.md.coSimulation.modelIdentifier
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.type = {v.name: v.type for v in self.md.modelVariables}
         self.caus = {v.name: v.causality for v in self.md.modelVariables}
         self.params = [n for n, c in self.caus.items() if c == "parameter"]
+        self.inputs = [n for n, c in self.caus.items() if c == "input"]
         self.reals = [n for n, t in self.type.items() if t == "Real"]
         self.outputs = [n for n, c in self.caus.items() if c == "output" and self.type[n] == "Real"]
-        self.instances: list[Instance] = []
-        self.handles: list[Handle] = []
-        self.freed: list[tuple[int, int]] = []   # (pointer value, free counter when freed)
-        self.frees = 0
-        self.blobs: list[tuple[bytes, dict]] = []
-        self.by_kind: dict = {}
-        self.status_hist = {str(k): 0 for k in range(6)}
-        self.violations: list[dict] = []
-        self.counts = {"calls": 0, "errors": 0, "fatal": 0, "nonfinite_ok": 0,
-                       "error_checks": 0, "usable_checks": 0, "usable_model_errors": 0,
-                       "damaged_accepted": {}, "damaged_rejected": {}, "damaged_applied": {},
-                       "damaged_rejected_by_set": {}, "snapshots": 0}
+        # strictly positive parameters (FMI's min is inclusive: the description says "(> 0)")
+        self.positive = [v.name for v in self.md.modelVariables if v.causality == "parameter"
+                         and "(> 0)" in (v.description or "")]
         self.max_call = (0.0, "")
         self.messages: list[tuple[int, str]] = []
         self.current = None     # (start, description) of the running call
         self.callbacks = self._callbacks()
         self.call_index = 0
         self.hang = None
+
+    def result(self) -> dict:
+        raise NotImplementedError
 
     # ------------------------------------------------------------------ plumbing
     def _callbacks(self):
@@ -162,6 +176,9 @@ class Fuzzer:
         addLoggerProxy(byref(cb))
         self._keep = cb
         return cb
+
+    def start_watchdog(self):
+        threading.Thread(target=self.watchdog, daemon=True).start()
 
     def watchdog(self):
         while True:
@@ -187,6 +204,49 @@ class Fuzzer:
         if dt > self.max_call[0]:
             self.max_call = (dt, desc)
         return res
+
+    def new_slave(self, name, logging_on=False):
+        """An fmpy FMU2Slave of this FMU, instantiated with the harness's callbacks (fmpy raises
+        when fmi2Instantiate gives NULL)."""
+        from fmpy.fmi2 import FMU2Slave
+        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                      modelIdentifier=self.model, instanceName=name)
+        s.instantiate(loggingOn=logging_on, callbacks=self.callbacks)
+        return s
+
+    def serialized(self, d, c):
+        """(bytes, None) of the instance's FMU state now, or (None, (failed call, status))."""
+        h = c_void_p()
+        if self.raw("snapshot.get", d.fmi2GetFMUstate, c, byref(h)) != 0:
+            return None, ("fmi2GetFMUstate", -1)
+        n = c_size_t()
+        st = self.raw("snapshot.size", d.fmi2SerializedFMUstateSize, c, h, byref(n))
+        buf = (c_char * max(n.value, 1))()
+        st2 = self.raw("snapshot.ser", d.fmi2SerializeFMUstate, c, h, buf, n.value) if st == 0 else 3
+        self.raw("snapshot.free", d.fmi2FreeFMUstate, c, byref(h))
+        if st or st2:
+            return None, ("serialize", max(st, st2))
+        return bytes(buf), None
+
+
+class Fuzzer(Harness):
+    def __init__(self, fmu, seed, n_calls):
+        super().__init__(fmu)
+        self.seed, self.n_calls = seed, n_calls
+        self.rng = random.Random(seed)
+        self.sane = SANE[self.model]
+        self.instances: list[Instance] = []
+        self.handles: list[Handle] = []
+        self.freed: list[tuple[int, int]] = []   # (pointer value, free counter when freed)
+        self.frees = 0
+        self.blobs: list[tuple[bytes, dict]] = []
+        self.by_kind: dict = {}
+        self.status_hist = {str(k): 0 for k in range(6)}
+        self.violations: list[dict] = []
+        self.counts = {"calls": 0, "errors": 0, "fatal": 0, "nonfinite_ok": 0,
+                       "error_checks": 0, "usable_checks": 0, "usable_model_errors": 0,
+                       "damaged_accepted": {}, "damaged_rejected": {}, "damaged_applied": {},
+                       "damaged_rejected_by_set": {}, "snapshots": 0}
 
     def call(self, inst, kind, desc, fn, *args, check_order=True):
         """A counted fuzz call on an instance: status, counts, order oracle."""
@@ -230,22 +290,13 @@ class Fuzzer:
         """The instance's serialized state (bytes), or None (fatal)."""
         if inst.mode == FATAL:
             return None
-        d, c = inst.dll, inst.c
-        h = c_void_p()
         self.counts["snapshots"] += 1
-        if self.raw("snapshot.get", d.fmi2GetFMUstate, c, byref(h)) != 0:
-            self.violate("snapshot_failed", inst, "fmi2GetFMUstate", -1)
+        blob, failed = self.serialized(inst.dll, inst.c)
+        if failed is None or failed[0] != "fmi2GetFMUstate":
+            self.frees += 1
+        if failed:
+            self.violate("snapshot_failed", inst, *failed)
             return None
-        n = c_size_t()
-        st = self.raw("snapshot.size", d.fmi2SerializedFMUstateSize, c, h, byref(n))
-        buf = (c_char * max(n.value, 1))()
-        st2 = self.raw("snapshot.ser", d.fmi2SerializeFMUstate, c, h, buf, n.value) if st == 0 else 3
-        self.raw("snapshot.free", d.fmi2FreeFMUstate, c, byref(h))
-        self.frees += 1
-        if st or st2:
-            self.violate("snapshot_failed", inst, "serialize", max(st, st2))
-            return None
-        blob = bytes(buf)
         if self.rng.random() < 0.2:  # a pool of valid serialized states to deserialize (damaged)
             self.blobs.append((blob, {"mode": inst.mode, "time": inst.time, "start": inst.start,
                                       "exotic": inst.exotic, "damaged": inst.damaged}))
@@ -277,10 +328,12 @@ class Fuzzer:
         if st != 0:
             problem = f"fmi2GetRealStatus -> {st}"
         else:
-            vr = (c_uint * 2)(self.vr["h_F"], self.vr["h_T"])
-            st = self.raw("usable.set", d.fmi2SetReal, c, vr, 2, (c_double * 2)(1.0, 1.0))
+            usual = {n: self.sane[n][0] for n in self.inputs}
+            vr = (c_uint * len(usual))(*(self.vr[n] for n in usual))
+            st = self.raw("usable.set", d.fmi2SetReal, c, vr, len(usual),
+                          (c_double * len(usual))(*usual.values()))
             if st != 0:
-                problem = f"fmi2SetReal(h_F = h_T = 1) -> {st}"
+                problem = f"fmi2SetReal({usual}) -> {st}"
             else:
                 st = self.raw(f"usable.doStep({t.value!r}, 0.01)", d.fmi2DoStep, c, t.value,
                               0.01, 1)
@@ -312,9 +365,7 @@ class Fuzzer:
         r = self.rng.random()
         if bad_ok and r < 0.35:
             return self.rng.choice(EXTREME)
-        if name in SANE:
-            return self.rng.choice(SANE[name])
-        return self.rng.choice(SANE_INPUT)
+        return self.rng.choice(self.sane[name])
 
     def handle_arg(self, inst):
         """(pointer value, Handle or None, description) for a state call."""
@@ -332,16 +383,13 @@ class Fuzzer:
 
     # ------------------------------------------------------------------ the calls
     def do_instantiate(self):
-        from fmpy.fmi2 import FMU2Slave
         name = self.rng.choice(["a", "b", "a", "inst-%d" % len(self.instances)])
-        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                      modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         desc = f"instantiate({name!r})"
         self.messages = []
         t0 = time.perf_counter()
         self.current = (t0, desc)
         try:
-            s.instantiate(loggingOn=self.rng.random() < 0.2, callbacks=self.callbacks)
+            s = self.new_slave(name, logging_on=self.rng.random() < 0.2)
         except Exception as e:  # noqa: BLE001 - fmpy raises when fmi2Instantiate gives NULL
             self.current = None
             self.violate("instantiate_failed", None, desc, -1, error=str(e))
@@ -456,7 +504,7 @@ class Fuzzer:
 
     def c_setReal(self, inst):
         rng = self.rng
-        pool = list(INPUTS) + self.params
+        pool = self.inputs + self.params
         names = rng.sample(pool, rng.choice([1, 1, 2, 3]))
         vals = [self.value(n) for n in names]
         vrs = [self.vr[n] for n in names]
@@ -470,7 +518,7 @@ class Fuzzer:
             i = rng.randrange(len(names))
             vals = [self.value(n, bad_ok=False) for n in names]
             vals[i] = rng.choice([math.nan, math.inf, -math.inf] +
-                                 ([-1.0, 0.0] if names[i] in ("Bi", "v_s") else []))
+                                 ([-1.0, 0.0] if names[i] in self.positive else []))
         desc = f"setReal({dict(zip(names, vals))})"
         st = self.call(inst, "setReal", desc, inst.dll.fmi2SetReal, inst.c,
                        (c_uint * len(vrs))(*vrs), len(vrs), (c_double * len(vals))(*vals))
@@ -481,11 +529,11 @@ class Fuzzer:
             bad_vals = [(n, v) for n, v in zip(names, vals) if not math.isfinite(v)]
             if bad_vals:
                 self.violate("nonfinite_value_accepted", inst, desc, st, values=str(bad_vals))
-            extreme = any(v not in SANE.get(n, SANE_INPUT) for n, v in zip(names, vals))
+            extreme = any(v not in self.sane[n] for n, v in zip(names, vals))
             if extreme:
-                if any(n in INPUTS for n, v in zip(names, vals) if v not in SANE_INPUT):
+                if any(n in self.inputs for n, v in zip(names, vals) if v not in self.sane[n]):
                     inst.exotic = True
-                if any(n in self.params for n, v in zip(names, vals) if v not in SANE.get(n, [])):
+                if any(n in self.params for n, v in zip(names, vals) if v not in self.sane[n]):
                     inst.pending_params_exotic = True
                     if inst.mode == STEP:
                         inst.exotic = True
@@ -514,7 +562,7 @@ class Fuzzer:
         rng = self.rng
         vrs = [self.vr["stuck"]]
         if rng.random() < 0.3:
-            vrs.append(rng.choice([self.vr["zdot"], self.vr["h_F"], 9999]))
+            vrs.append(rng.choice([self.vr[self.outputs[1]], self.vr[self.inputs[0]], 9999]))
             rng.shuffle(vrs)
         out = (c_int * len(vrs))()
         desc = f"getBoolean({vrs})"
@@ -718,7 +766,7 @@ class Fuzzer:
 
     # ------------------------------------------------------------------ run
     def run(self):
-        threading.Thread(target=self.watchdog, daemon=True).start()
+        self.start_watchdog()
         for i in range(self.n_calls):
             self.call_index = i
             self.step()
@@ -802,7 +850,7 @@ def damage(blob, variant, rng):
         p["build"] = "00000000deadbeef"
         return join_blob(hdr, magic, build, p), ""
     if variant == "model_other":
-        p["model"] = "FrogSliderSI"
+        p["model"] = "FrogSliderSI" if p["model"] == "FrogSlider" else "FrogSlider"
         return join_blob(hdr, magic, build, p), ""
     if variant == "json_not_object":
         return join_blob(hdr, magic, build, [1, 2, 3]), ""
@@ -825,7 +873,7 @@ def damage(blob, variant, rng):
     elif variant == "values_list":
         p["values"] = [1.0]
     elif variant == "value_string":
-        p["values"]["eps1"] = "800"
+        p["values"]["eps1" if "eps1" in p["values"] else "M"] = "800"
     elif variant == "value_nan":
         p["values"][rng.choice(sorted(p["values"]))] = math.nan
     elif variant == "value_missing":

@@ -44,7 +44,9 @@ static int outputs(const fs_model *md, const fs_state *st, const double *a, doub
         dg->u = u;
         return FS_BAIL_PRESSURE;
     }
-    double g = md->Bi * hT + heat_gain * p;
+    /* an open contact (p = 0) makes no friction heat and no friction, whatever F(u) u: 0, not
+     * inf * 0 = nan when u overflows F(u) u (a free flight under a huge eps1) */
+    double g = md->Bi * hT + (p > 0.0 ? heat_gain * p : 0.0);
     double face = 0.0, center = 0.0;
     for (int m = 0; m < M; m++) {
         face += md->w_face[m] * a[m];
@@ -65,7 +67,7 @@ static int outputs(const fs_model *md, const fs_state *st, const double *a, doub
         out[O_FRICTION] = fs_slip_direction(m0_hF, d) * Fs * p;
     } else {
         out[O_STUCK] = 0.0;
-        out[O_FRICTION] = d * f * p;
+        out[O_FRICTION] = p > 0.0 ? d * f * p : copysign(0.0, d * f);  /* d f 0, signed */
     }
     return 0;
 }
