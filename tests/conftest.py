@@ -4,8 +4,8 @@ Tiers (markers, set here from where a test lives; `pytest -m "not slow"` etc.):
 - fmu: drives a built FMU (fmpy in process, or a host process);
 - masters: co-simulation masters (libcosim, Ecos, containers, cofmupy);
 - c_host: a C host process loading the FMU's binary;
-- slow: long runs (the 100 C-host runs, the fuzz sequences, the benchmark smoke run, the tests
-  under wine).
+- slow: long runs (the 100 C-host runs, the fuzz sequences, the parameter property test, the
+  benchmark smoke run, the tests under wine).
 The fast tier for work in progress: `pytest -m "not slow and not masters and not c_host"`.
 The README's test command (and .ci/run) runs every tier.
 """
@@ -30,7 +30,8 @@ TIERS = [("fmu/masters/", ("fmu", "masters")), ("fmu/test_c_host.py", ("fmu", "c
          ("tools/test_extremes.py::test_random_inputs_via_simulate_fmu", ("fmu",))]
 SLOW = ("test_c_host_equals_fmpy_100_runs", "test_bench_smoke_writes_the_report",
         "test_fmi_call_sequences_fuzz", "test_shim_contract_win64_under_wine",
-        "test_python_finder_win64_under_wine")
+        "test_python_finder_win64_under_wine",
+        "test_any_parameter_values_never_end_the_instance")
 SLOW_CASES = ("test_every_platform_steps_like_the_solver[win64]",)  # wine starts slowly
 
 
@@ -73,17 +74,6 @@ def fmu_path(tmp_path_factory) -> Path:
 def si_fmu_path(tmp_path_factory) -> Path:
     """FrogSliderSI.fmu, built once per session by the project's own build script."""
     return build_fmu(tmp_path_factory, "si", "FrogSliderSI")
-
-
-@pytest.fixture(scope="session")
-def si_fmu_path(tmp_path_factory) -> Path:
-    """The SI FMU (FrogSliderSI), built once per session like ``fmu_path``."""
-    out = tmp_path_factory.mktemp("fmu_si")
-    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "si", "--out",
-                    str(out)], check=True, capture_output=True)
-    fmu = out / "FrogSliderSI.fmu"
-    assert fmu.is_file()
-    return fmu
 
 
 def cache_dir() -> Path:

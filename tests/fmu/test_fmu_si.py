@@ -4,9 +4,6 @@ bad SI input is fmi2Error naming the variable, its value and its unit, with the 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,16 +14,12 @@ from fmpy.fmi2 import FMU2Slave
 from frogslider_core.model.si import PlateSI
 from frogslider_core.tools.fmu_run import FmuSlave
 
-ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.fmu
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--units", "all", "--out",
-                    str(out)], check=True, capture_output=True)
-    return out / "FrogSlider.fmu", out / "FrogSliderSI.fmu"
+def fmus(fmu_path, si_fmu_path):
+    return fmu_path, si_fmu_path
 
 
 CASES = {

@@ -1,7 +1,9 @@
 """Random FMI 2.0 call sequences against the real FMU (status shim + Python slave), each in a
 child process (tests/fmu/fuzz_child.py: the calls, the per-call watchdog and the oracles).
 
-Sequence i is drawn from seed BASE_SEED + i, so a failure names its seed and can be replayed:
+Both FMUs are fuzzed (FrogSlider with the tau parameters, FrogSliderSI with the SI ones: sane and
+extreme values, see fuzz_child.SANE). Sequence i is drawn from seed BASE_SEED + i, so a failure
+names its model and seed and can be replayed:
     .venv/bin/python tests/fmu/fuzz_child.py FrogSlider.fmu SEED 40
 
 Asserted over all sequences: no crash (a child killed by a signal, or leaving non-zero without a
@@ -31,7 +33,8 @@ from fmpy.fmi2 import FMU2Slave
 
 CHILD = Path(__file__).resolve().parent / "fuzz_child.py"
 BASE_SEED = 20260000
-N_SEQUENCES = int(os.environ.get("FROGSLIDER_FUZZ_SEQUENCES", "300"))
+N_SEQUENCES = int(os.environ.get("FROGSLIDER_FUZZ_SEQUENCES", "300"))  # tau; SI: half as many
+SEQUENCES = {"FrogSlider": N_SEQUENCES, "FrogSliderSI": max(1, N_SEQUENCES // 2)}
 N_CALLS = 40
 WORKERS = 2
 CHILD_TIMEOUT = 90.0      # a child's own watchdog stops a call after 10 s
@@ -95,6 +98,12 @@ def unzipdir(fmu_path, tmp_path_factory):
     return extract(str(fmu_path), str(tmp_path_factory.mktemp("fuzz_unzip")))
 
 
+@pytest.fixture(scope="module")
+def unzipdirs(unzipdir, si_fmu_path, tmp_path_factory):
+    return {"FrogSlider": unzipdir,
+            "FrogSliderSI": extract(str(si_fmu_path), str(tmp_path_factory.mktemp("fuzz_si")))}
+
+
 def run_child(unzipdir: str, seed: int) -> dict:
     """One sequence: the child's result, with rc, or what went wrong."""
     t0 = time.perf_counter()
@@ -122,7 +131,8 @@ def run_child(unzipdir: str, seed: int) -> dict:
     return res
 
 
-def summarize(results: list[dict], wall: float) -> tuple[str, dict, list]:
+def summarize(results: list[dict], wall: float, model: str = "FrogSlider") -> tuple[str, dict,
+                                                                                 list]:
     calls = errors = fatal = nonfinite = error_checks = usable = 0
     by_kind = collections.defaultdict(lambda: collections.Counter())
     outcomes = collections.Counter()
@@ -165,7 +175,7 @@ def summarize(results: list[dict], wall: float) -> tuple[str, dict, list]:
         elif r["outcome"] != "ok":
             unknown.append({"what": r["outcome"], "seed": r["seed"], "rc": r.get("rc"),
                             "stderr": r.get("stderr", "")[-800:]})
-    lines = [f"fuzz: {len(results)} sequences of {N_CALLS} calls (seeds {BASE_SEED}.."
+    lines = [f"fuzz {model}: {len(results)} sequences of {N_CALLS} calls (seeds {BASE_SEED}.."
              f"{BASE_SEED + len(results) - 1}), {calls} calls, {errors} fmi2Error, wall "
              f"{wall:.1f} s on {WORKERS} workers",
              f"  outcomes: {dict(outcomes)}  (crashes {outcomes['crash'] + sum(n for o, n in outcomes.items() if o.startswith('signal'))}, "
@@ -190,12 +200,14 @@ def summarize(results: list[dict], wall: float) -> tuple[str, dict, list]:
     return "\n".join(lines), dict(known), unknown
 
 
-def test_fmi_call_sequences_fuzz(unzipdir):
+@pytest.mark.parametrize("model", sorted(SEQUENCES))
+def test_fmi_call_sequences_fuzz(unzipdirs, model):
     t0 = time.perf_counter()
-    seeds = [BASE_SEED + i for i in range(N_SEQUENCES)]
+    n = SEQUENCES[model]
+    seeds = [BASE_SEED + i for i in range(n)]
     results = []
     with ThreadPoolExecutor(WORKERS) as pool:
-        futures = [pool.submit(run_child, str(unzipdir), s) for s in seeds]
+        futures = [pool.submit(run_child, str(unzipdirs[model]), s) for s in seeds]
         for f in futures:
             left = OVERALL_TIMEOUT - (time.perf_counter() - t0)
             try:
@@ -206,10 +218,10 @@ def test_fmi_call_sequences_fuzz(unzipdir):
                 pytest.fail(f"the fuzz run exceeded {OVERALL_TIMEOUT} s "
                             f"({len(results)} sequences done)")
     wall = time.perf_counter() - t0
-    text, known, unknown = summarize(results, wall)
+    text, known, unknown = summarize(results, wall, model)
     print("\n" + text)
-    assert len(results) == N_SEQUENCES
-    assert sum(r.get("counts", {}).get("calls", 0) for r in results) >= N_SEQUENCES * N_CALLS * 0.9
+    assert len(results) == n
+    assert sum(r.get("counts", {}).get("calls", 0) for r in results) >= n * N_CALLS * 0.9
     assert not unknown, text
     if known:
         raise KnownProductBugs(text)

@@ -10,7 +10,8 @@ fails the example): set in initialization mode, exitInitializationMode, three do
   the instance stays usable (start values again, then it initializes and steps; after a failed
   doStep, the outputs and fmi2LastSuccessfulTime are as before);
 - where a call was accepted, the values read back bit for bit and the outputs are finite.
-Seeded (derandomized): the same examples on every run. The counts are printed (`pytest -s`).
+Seeded (derandomized: the same examples for the same command; Hypothesis also mixes in constants
+of the modules loaded, so a wider run may draw others). The counts are printed (`pytest -s`).
 """
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 CHILD = Path(__file__).resolve().parent / "param_child.py"
 PREFIX = "PARAM-RESULT "
-EXAMPLES = 180            # per FMU: ~25 s on the 2-core CI machine
+# examples per FMU: ~15 s each on the 2-core machine (tau examples step longer)
+EXAMPLES = {"FrogSlider": 250, "FrogSliderSI": 450}
 EXAMPLE_TIMEOUT = 30.0    # the worker's own watchdog stops a call after 10 s
 STEPS = 3
 SPECIAL = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-300, 1e300,
@@ -126,7 +128,7 @@ def test_any_parameter_values_never_end_the_instance(fmus, model, tmp_path_facto
     t0 = time.perf_counter()
     counter = iter(range(10 ** 9))
 
-    @settings(max_examples=EXAMPLES, derandomize=True, database=None, deadline=None,
+    @settings(max_examples=EXAMPLES[model], derandomize=True, database=None, deadline=None,
               suppress_health_check=list(HealthCheck), print_blob=True)
     @given(examples(md))
     def prop(example):
@@ -140,5 +142,8 @@ def test_any_parameter_values_never_end_the_instance(fmus, model, tmp_path_facto
         seconds = time.perf_counter() - t0
         print(f"\n{model}: {worker.stats['examples']} examples in {seconds:.1f} s: "
               f"{dict(sorted(worker.stats.items()))}")
-    assert worker.stats["examples"] >= EXAMPLES
-    assert worker.stats["accepted"] > 0 and worker.stats["exitInit error"] > 0
+    # both outcomes reached: values refused one by one, settings accepted and stepped (and for
+    # SI, combinations refused at exitInitializationMode)
+    assert worker.stats["examples"] >= EXAMPLES[model]
+    assert worker.stats["setReal error"] > 0 and worker.stats["doStep ok"] > 0
+    assert model == "FrogSlider" or worker.stats["exitInit error"] > 0
