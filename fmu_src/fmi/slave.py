@@ -376,6 +376,7 @@ class Slave(Fmi2Slave):
         if error:
             self.fail(f"fmi2DoStep: {error}")
             return True
+        token = core.checkpoint()
         try:  # the core keeps its state on any error, and never commits a non-finite one
             self.advance(core, step_size)
         except Exception as e:  # noqa: BLE001 - any escape would be fmi2Fatal and a broken host
@@ -383,6 +384,13 @@ class Slave(Fmi2Slave):
                       f"{type(e).__name__}: {e}")
             return True
         self._cache = None
+        # the outputs now (cached for the master's getReal): a state whose outputs cannot be
+        # represented (a finite tau state times an SI scale overflows) is not committed
+        if self._current_outputs() is None:
+            core.rollback(token)
+            self._cache = None
+            self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, the outputs "
+                      f"after it are not representable (see above); the state is kept")
         return True
 
     def _inputs(self) -> dict:

@@ -234,7 +234,8 @@ class PlateSI:
     # ------------------------------------------------------------ inputs, time, outputs
     def h_F(self, F: float) -> float:
         """The core's input h_F for the drive F [N] (m0 = 1): F/(2 A P*)."""
-        return _check("F", F) / self.F_star
+        F = _check("F", F)
+        return self._mapped("F", F, "h_F = F/(2 A P*)", F / self.F_star)
 
     def h_T(self, T_amb: float) -> float:
         """The core's input h_T for the ambient temperature T_amb [K]: (T_amb - T_ref)/T0."""
@@ -250,7 +251,15 @@ class PlateSI:
 
     def tau(self, t: float) -> float:
         """tau = t/t* (t in s)."""
-        return t / self.t_star
+        return self._mapped("t", t, "tau = t/t*", t / self.t_star)
+
+    def _mapped(self, name: str, value: float, formula: str, x: float) -> float:
+        """``x``, the tau value of the SI ``value``; ValueError when it overflows."""
+        if not math.isfinite(x) and math.isfinite(value):
+            unit = " s" if name == "t" else _label(name)[1]
+            raise ValueError(f"{name} = {value!r}{unit} makes {formula} > {_HUGE:.2g}: it "
+                             f"overflows (t* = {self.t_star:.6g} s, 2 A P* = {self.F_star:.6g} N)")
+        return x
 
     def t(self, tau: float) -> float:
         """t = t* tau [s]."""

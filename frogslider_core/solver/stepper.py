@@ -153,6 +153,18 @@ class FrogSlider:
             self._set_modes(a.size)
         self._st, self._a = st, a
 
+    def checkpoint(self):
+        """The state now, cheaply (no JSON, unlike ``get_state``): a token for ``rollback``."""
+        return state.copy(self._st), self._a.copy(), self.modes.n_modes
+
+    def rollback(self, token) -> None:
+        """Back to a ``checkpoint`` of this solver, its mode count too (e.g. a step whose
+        outputs the caller cannot represent)."""
+        st, a, n_modes = token
+        if n_modes != self.modes.n_modes:
+            self._set_modes(n_modes)
+        self._st, self._a = state.copy(st), a.copy()
+
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""
         new = object.__new__(type(self))
