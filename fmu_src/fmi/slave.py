@@ -379,7 +379,8 @@ class Slave(Fmi2Slave):
         token = core.checkpoint()
         try:  # the core keeps its state on any error, and never commits a non-finite one
             self.advance(core, step_size)
-        except Exception as e:  # noqa: BLE001 - any escape would be fmi2Fatal and a broken host
+        except BaseException as e:  # noqa: BLE001 - any escape would be fmi2Fatal
+            core.rollback(token)  # also after an interrupt between the core's own updates
             self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
                       f"{type(e).__name__}: {e}")
             return True

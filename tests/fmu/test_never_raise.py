@@ -23,7 +23,9 @@ EXPECT = {
     "setReal/OverflowError": " = 2.0): OverflowError: (34, 'range')",
     "setReal/surrogate": "ValueError: bad \\udcff byte",
     "getReal/SystemExit": "fmi2GetReal(",
-    "doStep/KeyboardInterrupt": "interrupted (KeyboardInterrupt)",
+    "doStep/KeyboardInterrupt": "fmi2DoStep(currentCommunicationPoint = 0.15, "
+                                "communicationStepSize = 0.05): interrupted (KeyboardInterrupt)",
+    "doStep/KeyboardInterrupt in the core": "doStep from t = 0.2 by 0.05: KeyboardInterrupt",
     "getFMUstate/MemoryError": "fmi2GetFMUstate: MemoryError",
     "setFMUstate/KeyboardInterrupt": "fmi2SetFMUstate: interrupted (KeyboardInterrupt)",
     "exitInit/MemoryError": "fmi2ExitInitializationMode: MemoryError",
