@@ -2,6 +2,11 @@
 
 The same core as FrogSlider; the SI <-> tau map is frogslider_core.model.si.PlateSI (parameters,
 inputs, outputs, time): a doStep of dt seconds advances the core by dt/t*.
+
+The contract on parameters (fmi.slave): fmi2SetReal checks each SI value on its own
+(``check_parameters``); fmi2ExitInitializationMode checks them together (``make_core``: every
+derived scale and tau parameter representable, the core accepting them) and otherwise is
+fmi2Error naming the SI parameters and the quantity, the instance left in initialization mode.
 """
 from __future__ import annotations
 

@@ -93,20 +93,20 @@ FORCEGEN = textwrap.dedent('''
 
 
 # --------------------------------------------------------------------------- fixtures
-SHIM = ROOT / "fmu_src" / "native" / "fmi2_status_shim.c"
-
-
-def add_shim(fmu: Path, model_identifier: str, shim_source: Path = SHIM) -> None:
+def add_shim(fmu: Path, model_identifier: str) -> None:
     """Put the project's status shim in front of a pythonfmu binary, as build_fmu.py does for
     FrogSlider: ForceGen then shares FrogSlider's native behaviour (error statuses and the exit
-    handling of pythonfmu's library, see tests/test_c_host.py)."""
-    import shutil as _shutil
-    cc = _shutil.which("gcc") or _shutil.which("cc")
-    if cc is None or not shim_source.is_file() or not sys.platform.startswith("linux"):
+    handling of pythonfmu's library, see tests/test_c_host.py). Compiled by the build's own rule
+    (fmu_src/native/build.py: the shim and its Python finder)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("frogslider_native_build",
+                                                  ROOT / "fmu_src" / "native" / "build.py")
+    native = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(native)
+    if not sys.platform.startswith("linux") or native.compiler("linux64") is None:
         return
     so = fmu.with_suffix(".shim.so")
-    subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", str(so),
-                    str(shim_source), "-ldl", "-lpthread"], check=True, capture_output=True)
+    so.write_bytes(native.compile_shim("linux64"))
     inner = f"binaries/linux64/{model_identifier}.so"
     tmp = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
