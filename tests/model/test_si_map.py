@@ -151,3 +151,28 @@ def test_default_si_scene_is_the_spec_start():
     assert sc.h_F == pytest.approx(0.14) and sc.h_T == pytest.approx(1.0)
     assert sc.t_end == pytest.approx(20.0) and sc.dt == pytest.approx(0.05)
     assert math.isclose(sc.params.eps1, PlateSI().eps1)
+
+
+@pytest.mark.parametrize("kw, words", [
+    ({"a_th": 1e-300}, "a_th = 1e-300 m^2/s make t*^2 = (L^2/a_th)^2 > 1.8e+308 s^2: it overflows"),
+    ({"L": 1e200}, "L = 1e+200 m, a_th = 5.9e-06 m^2/s make t* = L^2/a_th > 1.8e+308 s"),
+    ({"E": 1e-300, "alpha_th": 1e-10}, "make P* = T0 E alpha_th/(1 - 2 nu) = 1.25e-309 Pa, below "
+                                       "2.2e-308: it underflows"),
+    ({"f_v": 1e-300, "a_th": 1e-20}, "make f_v v* = f_v a_th/L = 1e-318, below 2.2e-308: it "
+                                     "underflows"),
+])
+def test_si_values_valid_alone_that_have_no_tau_model_together(kw, words):
+    plate = PlateSI(**kw)   # each value is valid on its own
+    with pytest.raises(ValueError) as e:
+        plate.parameters()
+    assert words in str(e.value)
+
+
+def test_si_inputs_and_times_that_overflow_the_map_are_named():
+    with pytest.raises(ValueError, match=r"F = 1e\+300 N makes h_F = F/\(2 A P\*\) > 1.8e\+308"):
+        PlateSI(E=1e-300).h_F(1e300)
+    with pytest.raises(ValueError, match=r"t = 1e\+300 s makes tau = t/t\* > 1.8e\+308"):
+        PlateSI(L=1e-150, a_th=1.0).tau(1e300)
+    p = PlateSI()  # the map itself is as before: the same operations, bit for bit
+    assert p.parameters().eps1 == 2.0 * p.P_star * p.t_star ** 2 * p.A / (p.M * p.L)
+    assert p.h_F(9.31e4) == 9.31e4 / p.F_star and p.tau(0.5) == 0.5 / p.t_star

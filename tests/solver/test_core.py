@@ -322,3 +322,30 @@ def test_negative_m0_is_the_mirror_image(path):
         for k in ("p", "theta", "stuck"):
             assert oa[k] == pytest.approx(ob[k], rel=1e-12, abs=1e-12), k
     assert a.get_state()["n_events"] == b.get_state()["n_events"] < 30
+
+
+def test_open_contact_flight_has_finite_outputs():
+    """Issue 22's sweep: an open contact (p = 0) under a huge eps1 flies at zdot ~ 1e154, where
+    F(u) u overflows; the outputs must still be finite: no friction heat and no friction without
+    pressure (not inf * 0 = nan)."""
+    c = FrogSlider(Parameters(z0=0.0, eps1=1.400680029594347e+156, Bi=7656841254101756.0,
+                              f_c=0.0, f_s=0.0, f_v=1.0))
+    c.advance(0.05, 1.0, 1.0)
+    out = c.outputs(h_F=1.0)
+    assert out["p"] == 0.0 and out["zdot"] > 1e150 and out["friction"] == 0.0
+    assert all(math.isfinite(x) for k, x in out.items() if k != "stuck"), out
+
+
+def test_checkpoint_and_rollback_restore_the_state_bit_for_bit():
+    c = FrogSlider(Parameters())
+    c.advance(0.3, 1.0, 1.0)
+    before, token = c.get_state(), c.checkpoint()
+    c.advance(0.7, 0.5, 2.0)
+    assert c.get_state() != before
+    c.rollback(token)
+    assert c.get_state() == before
+    c.advance(0.7, 0.5, 2.0)  # and it steps on from there as before
+    d = FrogSlider(Parameters())
+    d.advance(0.3, 1.0, 1.0)
+    d.advance(0.7, 0.5, 2.0)
+    assert c.get_state() == d.get_state()
