@@ -112,7 +112,7 @@ def _wrap(name: str, fn):
                     raise TypeError(f"{name} returned {type(result).__name__} of "
                                     f"{len(result) if hasattr(result, '__len__') else '?'} "
                                     f"values for {len(args[0])} value references")
-                result = [kind(x) for x in result]
+                result = list(map(kind, result))
             return result
         except BaseException as e:  # noqa: BLE001 - see the module docstring
             if saved is not None:
