@@ -98,11 +98,7 @@ def add_shim(fmu: Path, model_identifier: str) -> None:
     FrogSlider (the same build, fmu_src/native/build.py): ForceGen then shares FrogSlider's
     native behaviour (error statuses, the exit handling of pythonfmu's library, see
     tests/fmu/test_c_host.py, and the Python finder)."""
-    sys.path.insert(0, str(ROOT))
-    try:
-        from fmu_src.native import build as native
-    finally:
-        sys.path.remove(str(ROOT))
+    from conftest import native_build as native
     if not sys.platform.startswith("linux") or native.compiler("linux64") is None:
         return
     shim = native.compile_shim("linux64")
