@@ -30,6 +30,11 @@ def _save(fig, axes, xlabel: str, title: str, path) -> Path:
     axes[-1].set_xlabel(xlabel)
     if title:
         axes[0].set_title(title)
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path) -> Path:
+    """The one way a figure is written: tight layout, the folder made, 110 dpi PNG, closed."""
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -182,14 +182,19 @@ def _window(w) -> tuple[float, float]:
     return t0, t1
 
 
+def _known(names, settable, where: str) -> None:
+    """Every name is a parameter or input level the scene takes, else one message naming them."""
+    unknown = set(names) - settable
+    if unknown:
+        raise ValueError(f"{where}: unknown name(s) {sorted(unknown)}; this scene takes: "
+                         f"{sorted(settable)}")
+
+
 def _grid(vary, settable) -> dict:
     """[vary] -> {name: [values]} in the file's order."""
     if not isinstance(vary, dict) or not vary:
         raise ValueError("[vary] must name at least one parameter")
-    unknown = set(vary) - settable
-    if unknown:
-        raise ValueError(f"[vary]: unknown name(s) {sorted(unknown)}; this scene takes: "
-                         f"{sorted(settable)}")
+    _known(vary, settable, "[vary]")
     grid = {}
     for k, spec in vary.items():
         if isinstance(spec, list):
@@ -233,10 +238,7 @@ def _sample(s, settable) -> tuple[list[str], list[dict]]:
     bounds = s.get("bounds")
     if not isinstance(bounds, dict) or not bounds:
         raise ValueError("[sample] bounds must be a table name = [low, high]")
-    unknown = set(bounds) - settable
-    if unknown:
-        raise ValueError(f"[sample] bounds: unknown name(s) {sorted(unknown)}; this scene "
-                         f"takes: {sorted(settable)}")
+    _known(bounds, settable, "[sample] bounds")
     log = s.get("log", [])
     if not isinstance(log, list) or set(log) - set(bounds):
         raise ValueError(f"[sample] log must list names of bounds, got {log!r}")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.plotting import plt
+from ..analysis.plotting import plt, save_figure
 
 
 def _log(values) -> bool:
@@ -69,9 +69,4 @@ def plot_sweep(df, design, path) -> Path:
     n_err = int((df["error"] != "").sum())
     fig.suptitle(f"{design.name}: {len(df)} points" + (f", {n_err} errors" if n_err else ""),
                  fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
