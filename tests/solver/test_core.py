@@ -352,12 +352,14 @@ def test_negative_m0_is_the_mirror_image(path):
 def test_open_contact_flight_has_finite_outputs():
     """Issue 22's sweep: an open contact (p = 0) under a huge eps1 flies at zdot ~ 1e154, where
     F(u) u overflows; the outputs must still be finite: no friction heat and no friction without
-    pressure (not inf * 0 = nan)."""
+    pressure (not inf * 0 = nan). p is 0 to within round-off (8.5e-307 with issue 18's mode
+    count and tail), and the friction that pressure carries at zdot ~ 1e154 is tiny."""
     c = FrogSlider(Parameters(z0=0.0, eps1=1.400680029594347e+156, Bi=7656841254101756.0,
                               f_c=0.0, f_s=0.0, f_v=1.0))
     c.advance(0.05, 1.0, 1.0)
     out = c.outputs(h_F=1.0)
-    assert out["p"] == 0.0 and out["zdot"] > 1e150 and out["friction"] == 0.0
+    assert out["zdot"] > 1e150
+    assert 0.0 <= out["p"] < 1e-300 and 0.0 <= out["friction"] < 1e-150
     assert all(math.isfinite(x) for k, x in out.items() if k != "stuck"), out
 
 
