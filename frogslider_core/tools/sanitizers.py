@@ -39,7 +39,8 @@ TESTS = ["tests/solver", "tests/fmu", "tests/tools/test_doctor.py"]
 # the tests that run win64 binaries under wine: those are never sanitized (MinGW-w64 has no
 # sanitizer runtimes), and wine does not start under the ASan preload
 DESELECT = ["tests/solver/test_stepper_platforms.py::test_every_platform_steps_like_the_solver"
-            "[win64]", "tests/fmu/test_native_shim.py::test_shim_contract_win64_under_wine"]
+            "[win64]", "tests/fmu/test_native_shim.py::test_shim_contract_win64_under_wine",
+            "tests/fmu/test_native_shim.py::test_python_finder_win64_under_wine"]
 # fuzz sequences in the tier (FROGSLIDER_FUZZ_SEQUENCES overrides; the normal suite runs 300):
 # a sanitized sequence costs ~1.7 times a normal one, and the tier has 6 minutes
 FUZZ_SEQUENCES = 100

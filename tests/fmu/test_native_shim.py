@@ -150,6 +150,8 @@ def wine_env(tmp_path_factory):
     wine = shutil.which("wine") or shutil.which("wine64")
     if wine is None:
         pytest.skip("wine is not installed (Debian: apt-get install wine wine64)")
+    if sanitizers.enabled():
+        pytest.skip("wine does not start under the sanitizer preload (and win64 is not sanitized)")
     env = dict(os.environ, WINEDEBUG="-all")
     # a prefix of its own unless one is given (the first run creates it: a few seconds)
     env.setdefault("WINEPREFIX", str(tmp_path_factory.mktemp("wineprefix")))
