@@ -23,6 +23,7 @@ _PARAMS = tuple(v.name for v in I.VARIABLES if v.causality == "parameter")
 class Model(Slave):
     MODEL = I.MODEL
     VARIABLES = I.VARIABLES
+    OUTPUTS_MAY_OVERFLOW = True  # the SI scales (P*, v*, T0, ...) times a finite tau state
     version = __version__
 
     def __init__(self, **kwargs):

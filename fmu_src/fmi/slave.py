@@ -135,6 +135,11 @@ class Slave(Fmi2Slave):
     VARIABLES: tuple = ()
     MODEL: str = ""
     BUILD: str = "dev"        # the build id (build_fmu.py: a hash of the code the FMU carries)
+    # whether finite core states can map onto outputs that are not representable (a scale that
+    # overflows, as in FrogSliderSI): then doStep computes the outputs at once and refuses such
+    # a step. Otherwise they are computed when read (the hot path), and the core never commits
+    # a state that is not finite.
+    OUTPUTS_MAY_OVERFLOW: bool = False
     author = "FrogSlider developers"
     license = "MIT"
     copyright = "Copyright (c) 2026 FrogSlider developers"
@@ -387,7 +392,7 @@ class Slave(Fmi2Slave):
         self._cache = None
         # the outputs now (cached for the master's getReal): a state whose outputs cannot be
         # represented (a finite tau state times an SI scale overflows) is not committed
-        if self._current_outputs() is None:
+        if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
             core.rollback(token)
             self._cache = None
             self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, the outputs "
