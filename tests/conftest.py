@@ -91,6 +91,17 @@ def si_fmu_path(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory, "si", "FrogSliderSI")
 
 
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory) -> Path:
+    """tests/fmu/c_host/host.c compiled by the shim's own compile rule (sanitized under the
+    switch): the project's stand-in for a C master."""
+    if native_build.compiler("linux64") is None:
+        pytest.skip("no C compiler (gcc)")
+    out = tmp_path_factory.mktemp("c_host") / "host"
+    return native_build.compile_c("linux64", [TESTS / "fmu" / "c_host" / "host.c"], out,
+                                  shared=False)
+
+
 def cache_dir() -> Path:
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "frogslider" / "test-references"

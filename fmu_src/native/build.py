@@ -79,16 +79,16 @@ def python_record() -> str:
     import os
     import sysconfig
 
-    c = sysconfig.get_config_var
-    lib = Path(c("LIBDIR") or "", c("INSTSONAME") or "")
-    shared = bool(c("Py_ENABLE_SHARED")) and lib.is_file()
+    from frogslider_core.tools.doctor import shared_libpython
+
+    lib = shared_libpython()
     platform = {"linux": "linux64", "win32": "win64", "darwin": "darwin64"}.get(sys.platform, "")
     lines = ["# The Python that built this FMU: a C/C++ host's embedded interpreter when it is",
              "# still there (see the FMU's documentation, 'Hosts').",
              f"platform={platform}",
              f"executable={sys.executable}",
              f"version={sys.version_info[0]}.{sys.version_info[1]}",
-             f"libpython={lib if shared else ''}",
+             f"libpython={lib or ''}",
              f"stdlib={sysconfig.get_paths()['stdlib']}",
              f"prefix={sys.prefix}",
              f"base_prefix={sys.base_prefix}",

@@ -126,6 +126,12 @@ static char* slurp(const char* path, size_t max) {
     return buf;
 }
 
+/* name appended to the list "a, b" in buf (cut at size) */
+static void add_name(char* buf, size_t size, const char* name) {
+    size_t n = strlen(buf);
+    if (n + 1 < size) snprintf(buf + n, size - n, "%s%s", n ? ", " : "", name);
+}
+
 /* A requirement is present where <dir>/<name>/__init__.py or <dir>/<name>.py is. */
 static int module_in(const char* dir, const char* name) {
     char a[PATHMAX], b[PATHMAX + 8];
@@ -247,9 +253,7 @@ static int from_record(Candidate* c, const char* resources, const Requirements* 
                 }
                 p = eol ? eol + 1 : NULL;
             }
-            if (!found)
-                snprintf(missing + strlen(missing), sizeof missing - strlen(missing), "%s%s",
-                         missing[0] ? ", " : "", req->names[i]);
+            if (!found) add_name(missing, sizeof missing, req->names[i]);
         }
         ok = usable(c, missing);
     }
@@ -637,8 +641,7 @@ static int from_executable(Candidate* c, const char* exe, const Requirements* re
     char missing[512] = "";
     for (int i = 0; i < req->n; i++)
         if (!(vsite[0] && module_in(vsite, req->names[i])) && !module_in(site, req->names[i]))
-            snprintf(missing + strlen(missing), sizeof missing - strlen(missing), "%s%s",
-                     missing[0] ? ", " : "", req->names[i]);
+            add_name(missing, sizeof missing, req->names[i]);
     return usable(c, missing);
 }
 
@@ -847,9 +850,7 @@ static int prepare(const char* resources, char* report, size_t report_size, int 
     Requirements req;
     req.n = requirements(res, req.names);
     char wanted[600] = "";
-    for (int i = 0; i < req.n; i++)
-        snprintf(wanted + strlen(wanted), sizeof wanted - strlen(wanted), "%s%s",
-                 i ? ", " : "", req.names[i]);
+    for (int i = 0; i < req.n; i++) add_name(wanted, sizeof wanted, req.names[i]);
     Candidate* c = (Candidate*)calloc(1, sizeof(Candidate));
     if (!c) {
         UNLOCK();

@@ -343,14 +343,33 @@ def _embedded_env(py) -> dict:
             "PYTHONPATH": os.pathsep.join(paths)}
 
 
+def shared_libpython() -> Path | None:
+    """This interpreter's shared libpython, or None (a Python built without --enable-shared)."""
+    import sysconfig
+
+    c = sysconfig.get_config_var
+    lib = Path(c("LIBDIR") or "", c("INSTSONAME") or "")
+    return lib if c("Py_ENABLE_SHARED") and lib.is_file() else None
+
+
+def desktop_environment(home, path: str = "/usr/bin:/bin", **extra) -> dict:
+    """The environment of a C/C++ master started from a desktop: no LD_PRELOAD, PYTHONHOME or
+    PYTHONPATH, only the system's folders on PATH. Kept from this process: the machine's
+    OpenBLAS settings (set for every process here, since older OpenBLAS builds crash or compute
+    wrongly on some processors without them; they choose numpy's BLAS kernel, so without them
+    the last bits differ from a run in this process) and, under the sanitizer tier, its preload
+    and report options. Neither is a Python set-up."""
+    blas = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+    return {"PATH": path, "HOME": str(home), **blas, **sanitizers.kept(), **extra}
+
+
 def embedded_environment() -> dict | None:
     """The environment a non-Python host needs to run the FMU with this interpreter's
     packages (LD_PRELOAD, PYTHONHOME, PYTHONPATH), or None without a shared libpython."""
     import sysconfig
 
-    c = sysconfig.get_config_var
-    lib = Path(c("LIBDIR") or "", c("INSTSONAME") or "")
-    if not c("Py_ENABLE_SHARED") or not lib.is_file():
+    lib = shared_libpython()
+    if lib is None:
         return None
     env = _embedded_env({"purelib": sysconfig.get_paths()["purelib"],
                          "platlib": sysconfig.get_paths()["platlib"],

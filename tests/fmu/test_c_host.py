@@ -30,8 +30,8 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
-from conftest import native_build as native
-from frogslider_core.tools import doctor, sanitizers
+from frogslider_core.tools import doctor
+from frogslider_core.tools.doctor import desktop_environment
 
 HERE = Path(__file__).resolve().parent / "c_host"
 RUNS = 100
@@ -57,17 +57,6 @@ def embedded_python_env() -> dict:
     return env
 
 
-def compile_c(src: Path, out: Path, shared=False) -> Path:
-    if native.compiler("linux64") is None:
-        pytest.skip("no C compiler (gcc)")
-    return native.compile_c("linux64", [src], out, shared=shared)  # sanitized under the switch
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory) -> Path:
-    return compile_c(HERE / "host.c", tmp_path_factory.mktemp("host") / "host")
-
-
 @pytest.fixture(scope="module")
 def unzipdir(fmu_path, tmp_path_factory) -> Path:
     return Path(extract(str(fmu_path), str(tmp_path_factory.mktemp("c_host_fmu"))))
@@ -79,26 +68,12 @@ def fmpy_zdot(fmu_path):
     return r["time"][1:], r["zdot"][1:]
 
 
-# This machine's OpenBLAS settings (set for every process here: older OpenBLAS builds crash or
-# compute wrongly on some processors without them). They choose numpy's BLAS kernel, so without
-# them the last bits differ from fmpy's run in this process; they are no Python set-up.
-MACHINE_BLAS = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
-# under the sanitizer tier, the runtime preload and the report options (no Python set-up either)
-SANITIZER = sanitizers.kept()
-
-
-def empty_env(home: Path, **extra) -> dict:
-    """What a C/C++ master started from a desktop has: no LD_PRELOAD, PYTHONHOME or PYTHONPATH,
-    and only the system's folders on PATH."""
-    return {"PATH": "/usr/bin:/bin", "HOME": str(home), **MACHINE_BLAS, **SANITIZER, **extra}
-
-
-def run(host, unzipdir, *args, extra_env=None, env=None, timeout=120):
+def run(c_host, unzipdir, *args, extra_env=None, env=None, timeout=120):
     """The host on unzipdir: in `env` as given, else with this interpreter preloaded by hand."""
     if env is None:
         env = embedded_python_env()
         env.update(extra_env or {})
-    return subprocess.run([str(host), str(unzipdir), *args], env=env, capture_output=True,
+    return subprocess.run([str(c_host), str(unzipdir), *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -113,14 +88,14 @@ def shim_has_exit_fix(unzipdir: Path) -> bool:
     return b"finalizePythonInterpreter" in shim.read_bytes()
 
 
-def test_c_host_equals_fmpy_100_runs(host, unzipdir, fmpy_zdot, tmp_path):
+def test_c_host_equals_fmpy_100_runs(c_host, unzipdir, fmpy_zdot, tmp_path):
     """The paper scene (400 steps of 0.05) 100 times from an empty environment: every run exits
     0 and prints fmpy's zdot."""
     t_ref, z_ref = fmpy_zdot
     assert shim_has_exit_fix(unzipdir)
     bad = []
     with ThreadPoolExecutor(max_workers=2) as pool:
-        for r in pool.map(lambda _: run(host, unzipdir, env=empty_env(tmp_path)), range(RUNS)):
+        for r in pool.map(lambda _: run(c_host, unzipdir, env=desktop_environment(tmp_path)), range(RUNS)):
             t, z = parse(r.stdout)  # printed (and flushed) before any trouble at exit
             assert np.allclose(t, t_ref, rtol=0, atol=1e-12)
             assert np.array_equal(z, z_ref)
@@ -134,15 +109,15 @@ def test_c_host_equals_fmpy_100_runs(host, unzipdir, fmpy_zdot, tmp_path):
     ["--runs", "3"], ["--runs", "2", "--reload"],
 ])
 @pytest.mark.parametrize("setup", ["empty environment", "preloaded by hand"])
-def test_clean_exit_in_every_call_sequence(host, unzipdir, fmpy_zdot, variant, setup, tmp_path):
+def test_clean_exit_in_every_call_sequence(c_host, unzipdir, fmpy_zdot, variant, setup, tmp_path):
     """Clean exit in every call sequence, also under the malloc stress (no tcache) that made
     pythonfmu's late write abort, with the same numbers: with the Python the shim loads, and
     with the one a user preloaded by hand (the former recipe)."""
     for stress in (None, NO_TCACHE):
         if setup == "empty environment":
-            r = run(host, unzipdir, "--quiet", *variant, env=empty_env(tmp_path, **(stress or {})))
+            r = run(c_host, unzipdir, "--quiet", *variant, env=desktop_environment(tmp_path, **(stress or {})))
         else:
-            r = run(host, unzipdir, "--quiet", *variant, extra_env=stress)
+            r = run(c_host, unzipdir, "--quiet", *variant, extra_env=stress)
         assert r.returncode == 0, (variant, stress, r.returncode, r.stderr[-300:])
         last = [float(x) for x in r.stdout.split()]
         assert last and all(x == fmpy_zdot[1][-1] for x in last)

@@ -23,25 +23,16 @@ import numpy as np
 import pytest
 from fmpy import extract, simulate_fmu
 
-from conftest import native_build as native
-from frogslider_core.tools import doctor, sanitizers
+from frogslider_core.tools import doctor
+from frogslider_core.tools.doctor import desktop_environment
 
 ROOT = Path(__file__).resolve().parents[2]
-HOST_SRC = Path(__file__).resolve().parent / "c_host" / "host.c"
 SI_STEP = 0.847457627  # FrogSliderSI's DefaultExperiment stepSize
 
 
 if doctor.embedded_environment() is None:
     pytest.skip("this Python has no shared libpython: a C host cannot embed it",
                 allow_module_level=True)
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory) -> Path:
-    if native.compiler("linux64") is None:
-        pytest.skip("no C compiler (gcc)")
-    out = tmp_path_factory.mktemp("host") / "host"
-    return native.compile_c("linux64", [HOST_SRC], out, shared=False)  # sanitized under the switch
 
 
 def make_python(where: Path, with_numpy: bool, pth: str = "") -> Path:
@@ -59,20 +50,8 @@ def make_python(where: Path, with_numpy: bool, pth: str = "") -> Path:
     return where / "bin" / "python"
 
 
-# This machine's OpenBLAS settings (set for every process here: older OpenBLAS builds crash or
-# compute wrongly on some processors without them). They choose numpy's BLAS kernel, so without
-# them the last bits differ from fmpy's run in this process; they are no Python set-up.
-MACHINE_BLAS = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
-# under the sanitizer tier, the runtime preload and the report options (no Python set-up either)
-SANITIZER = sanitizers.kept()
-
-
-def empty_env(home: Path, path: str = "/usr/bin:/bin", **extra) -> dict:
-    return {"PATH": path, "HOME": str(home), **MACHINE_BLAS, **SANITIZER, **extra}
-
-
-def run(host, unzipdir, env, *args, timeout=120):
-    return subprocess.run([str(host), str(unzipdir), *args], env=env, capture_output=True,
+def run(c_host, unzipdir, env, *args, timeout=120):
+    return subprocess.run([str(c_host), str(unzipdir), *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -98,14 +77,14 @@ CASES = {  # model: (fixture, output, steps, dt)
 
 
 @pytest.mark.parametrize("model", list(CASES))
-def test_both_fmus_from_an_empty_environment_equal_fmpy(request, host, model, tmp_path,
+def test_both_fmus_from_an_empty_environment_equal_fmpy(request, c_host, model, tmp_path,
                                                          fmu_path, si_fmu_path):
     """No set-up: the host runs each FMU as it runs a C FMU, and prints what fmpy reads."""
     fixture, output, steps, dt = CASES[model]
     unzipdir = request.getfixturevalue(fixture)
     fmu = fmu_path if model == "FrogSlider" else si_fmu_path
     ref = simulate_fmu(str(fmu), stop_time=steps * dt, output_interval=dt, output=[output])
-    r = run(host, unzipdir, empty_env(tmp_path), "--model", model, "--output", output,
+    r = run(c_host, unzipdir, desktop_environment(tmp_path), "--model", model, "--output", output,
             "--steps", str(steps), "--dt", repr(dt))
     assert r.returncode == 0, r.stderr[-500:]
     assert r.stderr == ""  # loggingOn is off: the choice is not logged
@@ -114,22 +93,22 @@ def test_both_fmus_from_an_empty_environment_equal_fmpy(request, host, model, tm
     assert np.max(np.abs(z[:, 0] - ref[output][1:])) <= 1e-12 * max(1.0, np.max(np.abs(z)))
 
 
-def test_50_cycles_and_two_live_instances(host, tau_dir, tmp_path):
+def test_50_cycles_and_two_live_instances(c_host, tau_dir, tmp_path):
     """50 instantiate -> free cycles in one process, then two live instances side by side:
     the same numbers every time, a clean exit."""
-    r = run(host, tau_dir, empty_env(tmp_path), "--quiet", "--runs", "50")
+    r = run(c_host, tau_dir, desktop_environment(tmp_path), "--quiet", "--runs", "50")
     assert r.returncode == 0, r.stderr[-500:]
     last = [float(x) for x in r.stdout.split()]
     assert len(last) == 50 and len(set(last)) == 1
-    r2 = run(host, tau_dir, empty_env(tmp_path), "--instances", "2")
+    r2 = run(c_host, tau_dir, desktop_environment(tmp_path), "--instances", "2")
     assert r2.returncode == 0, r2.stderr[-500:]
     _, z = values(r2.stdout)
     assert z.shape[1] == 2 and np.array_equal(z[:, 0], z[:, 1]) and z[-1, 0] == last[0]
 
 
-def test_the_choice_goes_to_the_logger(host, tau_dir, tmp_path):
+def test_the_choice_goes_to_the_logger(c_host, tau_dir, tmp_path):
     """With loggingOn the shim logs which Python it took and the steps before it."""
-    r = run(host, tau_dir, empty_env(tmp_path), "--quiet", "--log")
+    r = run(c_host, tau_dir, desktop_environment(tmp_path), "--quiet", "--log")
     assert r.returncode == 0, r.stderr[-500:]
     line = next(ln for ln in r.stderr.splitlines() if "embedded interpreter" in ln)
     assert "FROGSLIDER_PYTHON unset" in line
@@ -137,7 +116,7 @@ def test_the_choice_goes_to_the_logger(host, tau_dir, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def deleted_venv_fmu(host, tmp_path_factory) -> Path:
+def deleted_venv_fmu(c_host, tmp_path_factory) -> Path:
     """FrogSlider built by a venv that is then deleted (extracted)."""
     tmp = tmp_path_factory.mktemp("deleted")
     py = make_python(tmp / "buildvenv", with_numpy=True)
@@ -148,25 +127,25 @@ def deleted_venv_fmu(host, tmp_path_factory) -> Path:
     return Path(extract(str(out / "FrogSlider.fmu"), str(tmp / "unzipped")))
 
 
-def test_fmu_from_a_deleted_venv_takes_python3_on_path(host, deleted_venv_fmu, tau_dir, tmp_path):
+def test_fmu_from_a_deleted_venv_takes_python3_on_path(c_host, deleted_venv_fmu, tau_dir, tmp_path):
     record = (deleted_venv_fmu / "resources" / "frogslider_python.txt").read_text()
     assert "buildvenv/bin/python" in record
     withnp = make_python(tmp_path / "withnp", with_numpy=True)
-    r = run(host, deleted_venv_fmu, empty_env(tmp_path, f"{withnp.parent}:/usr/bin:/bin"),
+    r = run(c_host, deleted_venv_fmu, desktop_environment(tmp_path, f"{withnp.parent}:/usr/bin:/bin"),
             "--quiet", "--log")
     assert r.returncode == 0, r.stderr[-800:]
     line = next(ln for ln in r.stderr.splitlines() if "embedded interpreter" in ln)
     assert "buildvenv/bin/python: missing" in line
     assert f"python3 on PATH = {withnp.parent}/python3: chosen" in line
-    ref = run(host, tau_dir, empty_env(tmp_path), "--quiet")
+    ref = run(c_host, tau_dir, desktop_environment(tmp_path), "--quiet")
     assert r.stdout == ref.stdout
 
 
-def test_no_usable_python_is_one_error_and_the_host_goes_on(host, deleted_venv_fmu, tmp_path):
+def test_no_usable_python_is_one_error_and_the_host_goes_on(c_host, deleted_venv_fmu, tmp_path):
     """Only a Python without numpy on PATH: fmi2Instantiate returns NULL after one fmi2Error
     message naming each candidate and what to do; no crash, no exit of the host."""
     bare = make_python(tmp_path / "bare", with_numpy=False)
-    r = run(host, deleted_venv_fmu, empty_env(tmp_path, f"{bare.parent}:/usr/bin:/bin"),
+    r = run(c_host, deleted_venv_fmu, desktop_environment(tmp_path, f"{bare.parent}:/usr/bin:/bin"),
             "--steps", "1")
     assert r.returncode == 4, (r.returncode, r.stderr)  # the host's own "NULL" code, no signal
     errors = [ln for ln in r.stderr.splitlines() if "status 3" in ln]
@@ -179,15 +158,15 @@ def test_no_usable_python_is_one_error_and_the_host_goes_on(host, deleted_venv_f
     assert "host: fmi2Instantiate returned NULL" in r.stderr
 
 
-def test_frogslider_python_wins_and_its_venv_is_started(host, tau_dir, tmp_path):
+def test_frogslider_python_wins_and_its_venv_is_started(c_host, tau_dir, tmp_path):
     """FROGSLIDER_PYTHON beats the (usable) build Python, and the interpreter starts as that
     venv: its .pth files run with its sys.prefix."""
     marker = tmp_path / "marker.txt"
     pth = ("import os, sys; p = os.environ.get('FS_MARKER'); "
            "p and open(p, 'w').write(sys.prefix + '|' + sys.executable)")
     user = make_python(tmp_path / "user", with_numpy=True, pth=pth)
-    env = empty_env(tmp_path, FROGSLIDER_PYTHON=str(user), FS_MARKER=str(marker))
-    r = run(host, tau_dir, env, "--quiet", "--log")
+    env = desktop_environment(tmp_path, FROGSLIDER_PYTHON=str(user), FS_MARKER=str(marker))
+    r = run(c_host, tau_dir, env, "--quiet", "--log")
     assert r.returncode == 0, r.stderr[-800:]
     assert f"FROGSLIDER_PYTHON = {user}: chosen" in r.stderr
     prefix, exe = marker.read_text().split("|")
@@ -196,17 +175,17 @@ def test_frogslider_python_wins_and_its_venv_is_started(host, tau_dir, tmp_path)
 
 
 @pytest.mark.parametrize("value", ["/nonexistent/python", "bare"])
-def test_frogslider_python_naming_nothing_usable_is_reported(host, tau_dir, tmp_path, value):
+def test_frogslider_python_naming_nothing_usable_is_reported(c_host, tau_dir, tmp_path, value):
     """A set FROGSLIDER_PYTHON decides: an unusable one is an error naming it and why, not a
     reason to take another Python."""
     exe = str(make_python(tmp_path / "bare", with_numpy=False)) if value == "bare" else value
-    r = run(host, tau_dir, empty_env(tmp_path, FROGSLIDER_PYTHON=exe), "--steps", "1")
+    r = run(c_host, tau_dir, desktop_environment(tmp_path, FROGSLIDER_PYTHON=exe), "--steps", "1")
     assert r.returncode == 4
     why = "missing" if value != "bare" else "no numpy"
     assert f"not usable: FROGSLIDER_PYTHON = {exe}: {why}" in r.stderr
 
 
-def test_pythonfmu_deploy_convention(host, fmu_path, tmp_path):
+def test_pythonfmu_deploy_convention(c_host, fmu_path, tmp_path):
     """`pythonfmu deploy -f FMU` installs resources/requirements.txt into the current Python;
     a C host then finds that Python on PATH, also for an FMU built elsewhere (no record)."""
     fmu = tmp_path / "FrogSlider.fmu"
@@ -217,7 +196,7 @@ def test_pythonfmu_deploy_convention(host, fmu_path, tmp_path):
     unzipdir = Path(extract(str(fmu), str(tmp_path / "unzipped")))
     (unzipdir / "resources" / "frogslider_python.txt").unlink()  # as if built on another machine
     bindir = Path(sys.executable).parent
-    r = run(host, unzipdir, empty_env(tmp_path, f"{bindir}:/usr/bin:/bin"), "--quiet", "--log")
+    r = run(c_host, unzipdir, desktop_environment(tmp_path, f"{bindir}:/usr/bin:/bin"), "--quiet", "--log")
     assert r.returncode == 0, r.stderr[-800:]
     assert "build Python: no record" in r.stderr
     assert f"python3 on PATH = {bindir}/python3: chosen" in r.stderr

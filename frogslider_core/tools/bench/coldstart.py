@@ -82,7 +82,7 @@ def c_host(frog: Path, repeats: int = 7, cycles: int = 50, log=print) -> dict:
     of one instantiate -> free cycle in the host ((K + 1 cycles - 1 cycle) / K)."""
     from fmpy import extract
 
-    from ..doctor import embedded_environment
+    from ..doctor import desktop_environment, embedded_environment
 
     cc = shutil.which("gcc") or shutil.which("cc")
     by_hand = embedded_environment()
@@ -93,8 +93,7 @@ def c_host(frog: Path, repeats: int = 7, cycles: int = 50, log=print) -> dict:
         subprocess.run([cc, "-O2", "-o", str(host), str(HOST_SRC), "-ldl", "-lpthread"],
                        check=True, capture_output=True)
         unz = extract(str(frog), str(Path(tmp) / "fmu"))
-        blas = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
-        empty = {"PATH": "/usr/bin:/bin", "HOME": tmp, **blas}
+        empty = desktop_environment(tmp)
         hand = {**empty, **by_hand, "PYTHONNOUSERSITE": "1"}
         scene = [str(host), unz, "--quiet"]
         times = {"shim": [], "by_hand": [], "fmpy": []}
