@@ -293,6 +293,4 @@ def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> R
             values[name][k0 + 1:k1 + 1] = rec[name]
         if progress is not None:
             progress(k1, n)
-    stats = {"n_steps": slider.get_state()["n_steps"], "n_events": slider.get_state()["n_events"],
-             "n_modes": slider.modes.n_modes, "n_tail": slider.modes.n_tail}
-    return Result(grid, values, scene, stats)
+    return Result(grid, values, scene, slider.stats())

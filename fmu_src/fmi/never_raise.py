@@ -13,7 +13,8 @@ An exception out of any of them is fmi2Fatal: pythonfmu fetches and clears it, a
 is dead. So ``guard(cls)`` wraps each of these methods a class defines: any exception
 (``BaseException``) becomes an fmi2Error message naming the call, its values and the exception,
 the instance's attributes are put back as they were before the call (all or nothing even for an
-exception nobody foresaw), and the call returns what the failed call stands for (nothing; True
+exception nobody foresaw; a method marked ``transactional`` restores its own changes instead, as
+do_step does with the core's checkpoint), and the call returns what the failed call stands for (nothing; True
 for do_step; ``len(vrs)`` defaults for a getter). A getter's result is checked too (a list of
 ``len(vrs)`` values of its type), so the native side never reads past it or gets a non-number.
 
@@ -94,10 +95,18 @@ def report(slave, call: str, e: BaseException) -> None:
             pass
 
 
+def transactional(fn):
+    """Marks an entry point that is all or nothing by itself (it restores what it changes on
+    any exception, BaseException included): the guard then takes no copy of the instance's
+    attributes around it. For do_step, the hot path: the copy cost ~0.7 us a step."""
+    fn.transactional = True
+    return fn
+
+
 def _wrap(name: str, fn):
     on_error = ENTRY_POINTS[name][1]
     kind = _GETTER_TYPE.get(name)
-    mutates = kind is None
+    mutates = kind is None and not getattr(fn, "transactional", False)
 
     @functools.wraps(fn)
     def call(self, *args):

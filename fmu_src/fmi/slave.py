@@ -39,7 +39,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
-from .never_raise import guard
+from .never_raise import guard, transactional
 from ..frogslider_core.solver import state as core_state
 from ..frogslider_core.solver.stepper import H_MAX
 
@@ -367,8 +367,11 @@ class Slave(Fmi2Slave):
         if self._current_outputs() is None:  # e.g. a Bi so small the modes overflow
             self._core = None
 
+    @transactional
     def do_step(self, current_time, step_size):
         # Always True: after fail() the shim returns fmi2Error (False would mean fmi2Discard).
+        # All or nothing by itself (the guard copies no attributes for it: the hot path): the
+        # core's checkpoint and the output cache are the only state a step changes.
         core = self._core
         if core is None:
             self.fail("fmi2DoStep called before initialization")
@@ -383,20 +386,21 @@ class Slave(Fmi2Slave):
             return True
         token = core.checkpoint()
         try:  # the core keeps its state on any error, and never commits a non-finite one
+            self._cache = None
             self.advance(core, step_size)
+            # the outputs now (cached for the master's getReal): a state whose outputs cannot
+            # be represented (a finite tau state times an SI scale overflows) is not committed
+            if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
+                core.rollback(token)
+                self._cache = None
+                self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, the "
+                          f"outputs after it are not representable (see above); the state is "
+                          f"kept")
         except BaseException as e:  # noqa: BLE001 - any escape would be fmi2Fatal
             core.rollback(token)  # also after an interrupt between the core's own updates
+            self._cache = None
             self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
                       f"{type(e).__name__}: {e}")
-            return True
-        self._cache = None
-        # the outputs now (cached for the master's getReal): a state whose outputs cannot be
-        # represented (a finite tau state times an SI scale overflows) is not committed
-        if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
-            core.rollback(token)
-            self._cache = None
-            self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, the outputs "
-                      f"after it are not representable (see above); the state is kept")
         return True
 
     def _inputs(self) -> dict:

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..model.stickslip import holds_stick, slip_direction
 from ..model.thermal_modes import ThermalModes, phi_functions
-from ..solver.collocation import method_constants
+from ..solver.collocation import K, method_constants
 from ..solver.cstepper import FsState
 from ..model.parameters import OUTPUTS
 from ..model.validation import check_finite
@@ -195,7 +195,7 @@ class NumpyFrogSlider(FrogSlider):
 
     def _set_modes(self, n: int) -> None:
         super()._set_modes(n)
-        self._col = ExpRadau(self.modes, K=4)
+        self._col = ExpRadau(self.modes, K=K)
 
     # the state as the dict the reference loop works on, and back
     def _dict(self) -> dict:
@@ -303,8 +303,9 @@ class NumpyFrogSlider(FrogSlider):
                 ev = self._advance_open(s, remaining, h_F, h_T, xtol)
                 steps += 1
             else:
-                try:
-                    ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol)
+                try:  # jump: the first phase after a jump of h_T (see _error)
+                    ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol,
+                                               steps == 0 and s["h_T"] != h_T)
                 except (_StepCollapse, HeatBeyondResolution) as e:
                     if self._refine_modes_dict(s, h_T):
                         continue  # retry this slip step with twice the modes
@@ -425,7 +426,7 @@ class NumpyFrogSlider(FrogSlider):
         s["direction"] = slip_direction(self.params.m0 * h_F, s["direction"])
         s["u"] = 0.0
 
-    def _advance_slip(self, s, remaining, h_F, h_T, xtol):
+    def _advance_slip(self, s, remaining, h_F, h_T, xtol, jump=False):
         """Slip: adaptive exponential collocation until the end of the step or the stop u = 0.
 
         Returns (event, number of attempted steps).
@@ -466,7 +467,7 @@ class NumpyFrogSlider(FrogSlider):
                 mid = solve_step(col, prob, a0, z0, u0, 0.5 * h, start)
                 sol = solve_step(col, prob, mid.a_end, mid.z_end, float(mid.U[-1]), 0.5 * h,
                                  (float(mid.P[-1]), float(mid.G[-1]), float(mid.F[-1])))
-                err = self._error(full, sol, ltol)
+                err = self._error(full, sol, ltol, jump)
             except CollocationFailure:
                 err = math.inf
             if err <= 1.0:
@@ -554,8 +555,11 @@ class NumpyFrogSlider(FrogSlider):
             guess = nxt
         return guess, (sol.a_end, sol.z_end, 0.0)
 
-    def _error(self, full, half, ltol) -> float:
-        """Scaled step-doubling error on u, p and the outputs wanted (z, theta(1), theta(0))."""
+    def _error(self, full, half, ltol, jump=False) -> float:
+        """Scaled step-doubling error on u, p and the outputs wanted (z, theta(1), theta(0)).
+        jump: the step starts at a jump of h_T, where p and theta move like a power of
+        (tau - tau_jump) below the method's order: the raw difference, not the Richardson
+        estimate (csrc/fs_slip.c, step_error)."""
         m, want = self.modes, self.options.outputs
         da = half.a_end - full.a_end
         pairs = [(half.U[-1], half.U[-1] - full.U[-1]), (half.P[-1], half.P[-1] - full.P[-1])]
@@ -566,5 +570,5 @@ class NumpyFrogSlider(FrogSlider):
         if "theta_center" in want:
             pairs.append((m.w_center @ half.a_end, m.w_center @ da))
         vals, diffs = np.array(pairs).T
-        est = np.abs(diffs) / (2.0 ** self._col.order - 1.0)
+        est = np.abs(diffs) / (1.0 if jump else 2.0 ** self._col.order - 1.0)
         return float(np.max(est / (ltol * (1.0 + np.abs(vals)))))

@@ -143,6 +143,12 @@ class FrogSlider:
     def time(self) -> float:
         return self._st.t
 
+    def stats(self) -> dict:
+        """Work counters since the start: internal steps, stick/slip events, modes, tail states
+        (cheap: no copy of the state)."""
+        return {"n_steps": int(self._st.n_steps), "n_events": int(self._st.n_events),
+                "n_modes": self.modes.n_modes, "n_tail": self.modes.n_tail}
+
     def get_state(self) -> dict:
         """A complete, JSON-serializable copy of the solver state (``state.to_json``)."""
         return state.to_json(self._st, self._a, self.params.to_dict(), self.law.describe(),
@@ -165,8 +171,10 @@ class FrogSlider:
         self._st, self._a = st, a
 
     def checkpoint(self):
-        """The state now, cheaply (no JSON, unlike ``get_state``): a token for ``rollback``."""
-        return state.copy(self._st), self._a.copy(), self.modes.n_modes
+        """The state now, cheaply (no JSON, unlike ``get_state``; raw bytes, the cheapest copy
+        Python makes of the C state and the amplitudes: an FMU takes one every doStep): a token
+        for ``rollback``."""
+        return bytes(self._st), self._a.tobytes(), self.modes.n_modes
 
     def rollback(self, token) -> None:
         """Back to a ``checkpoint`` of this solver, its mode count too (e.g. a step whose
@@ -174,7 +182,7 @@ class FrogSlider:
         st, a, n_modes = token
         if n_modes != self.modes.n_modes:
             self._set_modes(n_modes)
-        self._st, self._a = state.copy(st), a.copy()
+        self._st, self._a = FsState.from_buffer_copy(st), np.frombuffer(a).copy()
 
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""

@@ -222,6 +222,10 @@ CASES: list[Case] = [
     Case("random_inputs_tight", "h_F, h_T jump at every step of 0.01 (uniform in [0, 2)), tol "
          "1e-8: err <= tol", dt=0.01, t_end=3.0, quick_t_end=1.5, h_F=RandomSteps(0.0, 2.0, 5),
          h_T=RandomSteps(0.0, 2.0, 6), tol=1e-8, tight_tol=1e-11, probes=2, max_error=1e-8),
+    Case("random_inputs_hT_neg_tight", "h_F in [0, 2), h_T in [-1, 2) at every step of 0.01 (the "
+         "contact opens and recloses), tol 1e-8: err <= tol", dt=0.01, t_end=3.0,
+         quick_t_end=1.5, h_F=RandomSteps(0.0, 2.0, 3), h_T=RandomSteps(-1.0, 2.0, 4), tol=1e-8,
+         tight_tol=1e-11, probes=2, max_error=1e-8),
     # --- long runs
     Case("long_steady", "tau = 1e4 with comm step 1, eps1 = 400 (settles on v_st): no drift",
          params={"eps1": 400.0}, dt=1.0, t_end=1e4, tight_tol=1e-9, memory=True, probes=2,

@@ -47,7 +47,7 @@ SCENARIOS = {
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
-@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6, 1e-8])
 def test_compiled_and_reference_paths_agree(name, tol):
     kw, inputs, dt, n = SCENARIOS[name]
     seq = [inputs(k) for k in range(n)]

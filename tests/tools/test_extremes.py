@@ -41,17 +41,16 @@ XFAIL: dict = {}
 # now converge within the bounds (si_default_plate: 4.9e-5 at tol 1e-5, 2.6e-7 at 1e-7); eps1 =
 # 1e10 still has 2.1e-3 at tol 1e-5 (9.9e-6 at 1e-7): a communication point inside a flash sees
 # the burst's timing error as an O(1e-3) error of zdot and theta(1).
-# random_inputs_hT_neg: h_T jumps at every step of 0.01; with the truncated modes' error gone the
-# error is the stepping's after each jump (theta(1) ~ sqrt(tau - tau_jump) there), 1.64e-8 at tol
-# 1e-5 (output-limited steps) and 1.73e-8 at tol 1e-7 (step-size control): both far below the
-# tolerance, but not decreasing, and above 1e-8.
+# random_inputs_hT_neg (h_T jumps at every step of 0.01) did not converge (1.64e-8 at tol 1e-5,
+# 1.73e-8 at tol 1e-7): after a jump of h_T, p and theta move like a power of (tau - tau_jump)
+# below the method's order, and the Richardson estimate of step doubling underestimated the
+# first step's error. That step now takes the raw difference (csrc/fs_slip.c, step_error):
+# 1.7e-7 at tol 1e-5, 1.3e-9 at 1e-7, 6.3e-10 at 1e-8 (random_inputs_hT_neg_tight).
 _LIGHT = ("eps1_1e8", "eps1_1e9", "eps1_1e10", "eps1_1e11", "eps1_1e12", "si_default_plate")
 XFAIL_CONVERGENCE: dict = {
     "eps1_1e10": "light plate: slip flashes of duration ~eps1^-1/2; a communication point inside "
                  "one sees the flash's timing error as an O(1e-3) error of zdot, theta at tol "
                  "1e-5 (see docs/si_coupling.md)",
-    "random_inputs_hT_neg": "error 1.64e-8 at tol 1e-5 and 1.73e-8 at tol 1e-7: the stepping's "
-                            "error after the h_T jumps, below both tolerances but not decreasing",
 }
 
 

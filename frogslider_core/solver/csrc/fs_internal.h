@@ -49,6 +49,7 @@ typedef struct {
     const fs_model *m;
     fs_cache *c;
     fs_report *diag;   /* diagnostics of a bail (t, h, p, heat_gain, u, direction) */
+    int jump;          /* h_T jumped at the interval start and no phase has run since */
 } fs_ctx;
 
 /* f and df/du of a law (df may be NULL): 0, or FS_BAIL_LAW. The Stribeck law inline (hot). */

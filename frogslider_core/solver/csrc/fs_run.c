@@ -116,6 +116,8 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
         }
         int ev;
         ctx->diag->t = ws->t;
+        /* the first phase after a jump of h_T (the flux into the modes jumps): see fs_slip.c */
+        ctx->jump = steps == 0 && ws->h_T != hT;
         if (ws->stuck != 0) {
             ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                   ctx->c->bufa);  /* the slip buffers, free while stuck */
@@ -169,7 +171,7 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
     }
     const int M = md->M;
     const size_t abytes = sizeof(double) * (size_t)M;
-    fs_ctx ctx = {md, cache, dg};
+    fs_ctx ctx = {md, cache, dg, 0};
     double *wa = cache->wa;
     int64_t row = 0;
     for (int64_t i = 0; i < n; i++) {

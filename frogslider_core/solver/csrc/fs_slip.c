@@ -27,13 +27,17 @@ static double scaled(double v, double d, double den, double ltol)
 }
 
 /* The step-doubling error estimate (one step of h against two of h/2, order 2K-1): the worst
- * scaled difference of u and p at the step end, and of z, theta(1), theta(0) where wanted */
+ * scaled difference of u and p at the step end, and of z, theta(1), theta(0) where wanted.
+ * jump: the step starts at a jump of h_T. The flux into the modes then jumps and p, theta
+ * move like a power of (tau - tau_jump) below the method's order, so the order-(2K-1)
+ * Richardson factor 1/(2^(2K-1) - 1) would underestimate the error (~130x); the raw
+ * difference bounds it for any local order >= 1. */
 static double step_error(const double *full_a, const double *full_r, const double *half_a,
-                         const double *half_r, const fs_model *md)
+                         const double *half_r, const fs_model *md, int jump)
 {
     const int K = md->K, M = md->M;
     double ltol = md->ltol;
-    double den = pow(2.0, 2 * K - 1) - 1.0;
+    double den = jump ? 1.0 : pow(2.0, 2 * K - 1) - 1.0;
     double worst = scaled(half_r[K], half_r[K] - full_r[K], den, ltol);
     double e = scaled(half_r[3 * K], half_r[3 * K] - full_r[3 * K], den, ltol);
     worst = MAX_KEEP_FIRST(worst, e);
@@ -166,7 +170,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         if ((bail = solve_bail(r, ctx, hs, gain)))
             return bail;
         if (r == SOLVE_OK)
-            err = step_error(bufa[FULL], bufr[FULL], bufa[HALF], bufr[HALF], md);
+            err = step_error(bufa[FULL], bufr[FULL], bufa[HALF], bufr[HALF], md, ctx->jump);
         else
             err = INFINITY;
         if (err <= 1.0) {
