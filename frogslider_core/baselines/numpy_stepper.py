@@ -100,6 +100,11 @@ class HeatBeyondResolution(ArithmeticError):
         self.heat_gain = heat_gain
 
 
+# Newton iterations before a solve fails (and the step is retried shorter): one that has not
+# converged by then cycles or diverges (Hairer-Wanner's Radau5 stops at 7); csrc/fs_newton.c
+NEWTON_MAX_ITER = 10
+
+
 def newton_converged(worst: float, previous: float, iteration: int) -> bool:
     """Converged to 1e-13, or stagnating at round-off (ill-conditioned Jacobian, e.g. huge gamma)."""
     return worst <= 1e-13 or (iteration >= 3 and worst <= 1e-10 and worst > 0.25 * previous)
@@ -114,10 +119,29 @@ class StepResult(NamedTuple):
     F: np.ndarray       # u' at the nodes
 
 
+def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y) -> np.ndarray:
+    """Newton's first guess (U, G) at the fractions ``y`` of a solved step ``full`` (start u0,
+    g0): its collocation polynomials through 0 and the nodes (csrc/fs_slip.c, guess_from)."""
+    x = np.concatenate([[0.0], col.c])
+    out = np.empty(2 * col.K)
+    for j, yj in enumerate(y):
+        su, sg = 0.0, 0.0
+        for i in range(col.K + 1):
+            w = 1.0
+            for m in range(col.K + 1):
+                if m != i:
+                    w *= (yj - x[m]) / (x[i] - x[m])
+            su += w * (u0 if i == 0 else float(full.U[i - 1]))
+            sg += w * (g0 if i == 0 else float(full.G[i - 1]))
+        out[j], out[col.K + j] = su, sg
+    return out
+
+
 def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: float,
-               start=None) -> StepResult:
+               start=None, guess=None) -> StepResult:
     """Newton on (u_j, g_j), j = 1..K; ``start`` = (p0, g0, u0') at the step start, for the
-    initial guess. Raises CollocationFailure when Newton fails (the caller shortens the step)."""
+    initial guess, or ``guess`` = (U, G) (``guess_from`` a solved step that covers this one).
+    Raises CollocationFailure when Newton fails (the caller shortens the step)."""
     K = col.K
     co = col.coefficients(h)
     P0 = co.WpE @ a0
@@ -127,8 +151,11 @@ def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: fl
         p0 = max(0.0, P0[0])
         start = (p0, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0,
                  prob.eps1 * (prob.drive - f0 * p0))
-    U = u0 + col.c * h * start[2]
-    G = np.full(K, start[1])
+    if guess is None:
+        U = u0 + col.c * h * start[2]
+        G = np.full(K, start[1])
+    else:
+        U, G = guess[:K].copy(), guess[K:].copy()
     with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught inside
         return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G)
 
@@ -139,7 +166,7 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
     J = np.empty((2 * K, 2 * K))
     eye = col.eye
     previous = np.inf
-    for it in range(30):
+    for it in range(NEWTON_MAX_ITER):
         p_raw = P0 + co.B @ G
         if p_raw.min() > 0.0:
             p, Bm = p_raw, co.B
@@ -291,6 +318,8 @@ class NumpyFrogSlider(FrogSlider):
         # time resolution of events: a few ulps of the clock
         xtol = 8.0 * np.finfo(float).eps * max(1.0, abs(t_end))
         steps = events = 0
+        # the last accepted slip step and its error (predictive control; csrc/fs_run.c)
+        self._acc = (0.0, 0.0)
         while s["t"] < t_end:
             remaining = t_end - s["t"]
             if remaining <= xtol:
@@ -299,14 +328,19 @@ class NumpyFrogSlider(FrogSlider):
             if s["stuck"]:
                 ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
                 steps += 1
+                self._acc = (0.0, 0.0)
             elif self._raw_pressure(s["a"], h_T) <= 0.0:
                 ev = self._advance_open(s, remaining, h_F, h_T, xtol)
                 steps += 1
+                self._acc = (0.0, 0.0)
             else:
                 try:  # jump: the first phase after a jump of h_T (see _error)
                     ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol,
                                                steps == 0 and s["h_T"] != h_T)
+                    if ev:
+                        self._acc = (0.0, 0.0)
                 except (_StepCollapse, HeatBeyondResolution) as e:
+                    self._acc = (0.0, 0.0)  # C resumes the interval afresh
                     if self._refine_modes_dict(s, h_T):
                         continue  # retry this slip step with twice the modes
                     if isinstance(e, HeatBeyondResolution):
@@ -463,10 +497,13 @@ class NumpyFrogSlider(FrogSlider):
             if n > 200:
                 raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
             try:  # step doubling: one step of h against two of h/2 (the accepted value)
+                # the half steps start Newton from the full step's polynomials (fewer iterations)
                 full = solve_step(col, prob, a0, z0, u0, h, start)
-                mid = solve_step(col, prob, a0, z0, u0, 0.5 * h, start)
+                mid = solve_step(col, prob, a0, z0, u0, 0.5 * h, start,
+                                 guess_from(col, full, u0, start[1], 0.5 * col.c))
                 sol = solve_step(col, prob, mid.a_end, mid.z_end, float(mid.U[-1]), 0.5 * h,
-                                 (float(mid.P[-1]), float(mid.G[-1]), float(mid.F[-1])))
+                                 (float(mid.P[-1]), float(mid.G[-1]), float(mid.F[-1])),
+                                 guess_from(col, full, u0, start[1], 0.5 + 0.5 * col.c))
                 err = self._error(full, sol, ltol, jump)
             except CollocationFailure:
                 err = math.inf
@@ -482,8 +519,14 @@ class NumpyFrogSlider(FrogSlider):
         if not trusted:
             fac = 4.0 if err == 0.0 else min(4.0, max(0.2, 0.9 * err ** -expo))
             if h < remaining:
+                h_acc, err_acc = self._acc  # Gustafsson's predictive control (csrc/fs_slip.c)
+                if h_acc > 0.0 and err > 0.0:
+                    q = min(5.0, max(0.25, h_acc / h * (err * err / err_acc) ** expo / 0.9))
+                    fac = min(fac, 1.0 / q)
+                self._acc = (h, max(1e-2, err))
                 s["h_next"] = quantize_step(min(h * fac, H_MAX))
             else:  # cut short by the communication point: it may not shrink the next step, and
+                self._acc = (0.0, 0.0)
                 # what its error allows lets h_next grow (4x per estimate) past small steps
                 allowed = math.inf if err == 0.0 else 0.9 * h * err ** -expo
                 s["h_next"] = max(s["h_next"],
@@ -498,10 +541,13 @@ class NumpyFrogSlider(FrogSlider):
         try:
             if not event and dense[k] < 0.0:
                 h_neg = h * col.samples[k]
-                event = float(solve_step(col, prob, a0, z0, u0, h_neg, start).U[-1]) < 0.0
+                event = float(solve_step(col, prob, a0, z0, u0, h_neg, start, guess_from(
+                    col, full, u0, start[1], col.samples[k] * col.c)).U[-1]) < 0.0
             if event:
-                h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, xtol)
+                h, (a1, z1, u1) = self._locate_stop(prob, a0, z0, u0, h_neg, start, full, h,
+                                                    xtol)
         except CollocationFailure:  # a sub-step failed: retry this step shorter (no progress yet)
+            self._acc = (0.0, 0.0)
             s["h_next"] = 0.25 * h
             s["trusted_inputs"] = None
             if s["h_next"] < 1e-14 * max(1.0, s["t"]):
@@ -523,19 +569,22 @@ class NumpyFrogSlider(FrogSlider):
                 s["direction"] = slip_direction(P.m0 * h_F, -s["direction"])
         return event, n
 
-    def _locate_stop(self, prob, a0, z0, u0, hi, start, sol, xtol):
+    def _locate_stop(self, prob, a0, z0, u0, hi, start, full, h_full, xtol):
         """First h* in (0, hi] with u(h*) = 0, where a solve gave u(hi) < 0 (u(0) >= 0): Newton on
         the step length (u' is known at the end), safeguarded by bisection; returns the point
-        just past the stop and the end state there."""
+        just past the stop and the end state there. ``full``: the solved step of length h_full
+        >= hi (the first guess of h* and of every solve's Newton)."""
         col = self._col
         lo = 0.0
+        sol = full
         dense = col.dense @ np.concatenate([[u0], sol.U])  # first guess from the dense output
         below = np.flatnonzero(dense < 0.0)
         guess = hi * col.samples[below[0]] if below.size else 0.5 * hi
         if not lo < guess < hi:
             guess = 0.5 * (lo + hi)
         for _ in range(200):
-            sol = solve_step(col, prob, a0, z0, u0, guess, start)
+            sol = solve_step(col, prob, a0, z0, u0, guess, start,
+                             guess_from(col, full, u0, start[1], guess / h_full * col.c))
             u = float(sol.U[-1])
             if u < 0.0:
                 hi = guess
@@ -549,7 +598,8 @@ class NumpyFrogSlider(FrogSlider):
                 nxt = 0.5 * (lo + hi)
             if abs(nxt - guess) <= xtol:
                 nxt = min(hi, guess + xtol) if u > 0.0 else guess  # settle just past the stop
-                sol = solve_step(col, prob, a0, z0, u0, nxt, start)
+                sol = solve_step(col, prob, a0, z0, u0, nxt, start,
+                                 guess_from(col, full, u0, start[1], nxt / h_full * col.c))
                 guess = nxt
                 break
             guess = nxt

@@ -62,6 +62,20 @@ def test_compiled_and_reference_paths_agree(name, tol):
     assert ga["stuck"] == gb["stuck"] and ga["trusted_inputs"] == gb["trusted_inputs"]
 
 
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_compiled_and_reference_paths_agree_on_a_light_plate(tol):
+    """eps1 = 1e10 (SPEC §10): six flashes, each decelerating to its stop through steps of
+    shrinking length, the predictive step-size control's case; the same steps and events."""
+    seq = [(1.0, 1.0)] * 60
+    sa = FrogSlider(eps1=1e10, options={"tol": tol})
+    sb = NumpyFrogSlider(eps1=1e10, options={"tol": tol})
+    a, b = loop(sa, seq, 0.05), loop(sb, seq, 0.05)
+    assert np.max(np.abs(a - b) / (1.0 + np.max(np.abs(b), axis=0))) < 1e-10
+    ga, gb = sa.get_state(), sb.get_state()
+    assert (ga["n_steps"], ga["n_events"]) == (gb["n_steps"], gb["n_events"])
+    assert ga["n_events"] == 6
+
+
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(Bi=st.floats(0.05, 50.0), gamma=st.floats(0.0, 30.0), eps1=st.floats(1.0, 3e4),
        m0=st.floats(-0.5, 0.5), f_v=st.sampled_from([0.0, 0.02]),

@@ -22,6 +22,10 @@
 #define MAX_KEEP_FIRST(a, b) ((b) > (a) ? (b) : (a))
 #define MIN_KEEP_FIRST(a, b) ((b) < (a) ? (b) : (a))
 
+/* Newton iterations before a solve fails (the step is then retried shorter): one that has not
+ * converged by then cycles or diverges (Hairer-Wanner's Radau5 stops at 7) */
+#define FS_NEWTON_MAX_ITER 10
+
 /* solve results */
 enum { SOLVE_OK = 0, SOLVE_FAILED = 1, SOLVE_HEAT = 2, SOLVE_LAW = 3 };
 
@@ -50,6 +54,10 @@ typedef struct {
     fs_cache *c;
     fs_report *diag;   /* diagnostics of a bail (t, h, p, heat_gain, u, direction) */
     int jump;          /* h_T jumped at the interval start and no phase has run since */
+    /* the last accepted slip step of this slip (not cut by the interval's end) and its scaled
+     * error, for the predictive step-size control (fs_slip.c); h_acc = 0: none. Kept only
+     * within one interval, so a state saved between intervals restarts the same way */
+    double h_acc, err_acc;
 } fs_ctx;
 
 /* f and df/du of a law (df may be NULL): 0, or FS_BAIL_LAW. The Stribeck law inline (hot). */
@@ -109,8 +117,8 @@ FS_HIDDEN int fs_newton(const double *P0, const double *B, const double *hA, dou
                         const fs_model *md, double hT, double drive, double *U, double *G,
                         int max_iter);
 FS_HIDDEN int fs_solve(double h, const double *a0, double z0, double u0, double g0, double f0,
-                       double drive, double hT, double direction, fs_ctx *ctx, double *a_end,
-                       double *res, double *gain_out);
+                       const double *guess, double drive, double hT, double direction,
+                       fs_ctx *ctx, double *a_end, double *res, double *gain_out);
 
 /* fs_stick.c */
 FS_HIDDEN int fs_contact_open(const double *a, double hT, const fs_model *md);

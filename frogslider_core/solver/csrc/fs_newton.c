@@ -105,7 +105,10 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
             worst = MAX_KEEP_FIRST(worst, eg);
         }
         /* converged: a scaled update below 1e-13, or stagnation at round-off (after 3
-         * iterations, below 1e-10 and no longer falling by 4x) */
+         * iterations, below 1e-10 and no longer falling by 4x). Not the error predicted from
+         * the contraction rate (Hairer-Wanner): it saves an iteration in 3 but stops early
+         * inside light plates' flashes, whose timing then drifts (eps1 = 1e11: 1.5e-4 at tol
+         * 1e-7 instead of 2.2e-8) */
         if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
             return 0;
         previous = worst;
@@ -114,12 +117,13 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
 }
 
 /* One collocation step of length h from (a0, z0, u0); g0, f0: the flux and u' at the start (the
- * Newton's first guess). Writes a_end and res = (z_end, U[K], G[K], P[K], F[K]).
+ * Newton's first guess), or guess: U[K], G[K] (fs_slip.c: from a solved step covering this
+ * one). Writes a_end and res = (z_end, U[K], G[K], P[K], F[K]).
  * Returns SOLVE_OK, SOLVE_FAILED (Newton), SOLVE_HEAT (heat beyond the modes: *gain_out),
  * SOLVE_LAW (the friction law failed). */
 int fs_solve(double h, const double *a0, double z0, double u0, double g0, double f0,
-             double drive, double hT, double direction, fs_ctx *ctx, double *a_end,
-             double *res, double *gain_out)
+             const double *guess, double drive, double hT, double direction, fs_ctx *ctx,
+             double *a_end, double *res, double *gain_out)
 {
     const fs_model *md = ctx->m;
     fs_cache *c = ctx->c;
@@ -141,11 +145,11 @@ int fs_solve(double h, const double *a0, double z0, double u0, double g0, double
     for (int j = 0; j < K * K; j++)
         hA[j] = h * md->A[j];
     for (int j = 0; j < K; j++) {
-        U[j] = u0 + cR[j] * h * f0;
-        G[j] = g0;
+        U[j] = guess ? guess[j] : u0 + cR[j] * h * f0;
+        G[j] = guess ? guess[K + j] : g0;
     }
     const double eps1 = md->eps1, gamma = md->gamma;
-    int status = fs_newton(P0, cB, hA, u0, md, hT, drive, U, G, 30);
+    int status = fs_newton(P0, cB, hA, u0, md, hT, drive, U, G, FS_NEWTON_MAX_ITER);
     if (status == 4)
         goto law_failed;
     if (status != 0)

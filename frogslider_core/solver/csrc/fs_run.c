@@ -108,6 +108,7 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
     double xtol = 8.0 * 2.220446049250313e-16 * MAX_KEEP_FIRST(1.0, fabs(t_end));
     int64_t steps = *steps_io, events = *events_io;
     int r = 0;
+    ctx->h_acc = 0.0;
     while (ws->t < t_end) {
         double remaining = t_end - ws->t;
         if (remaining <= xtol) {
@@ -122,16 +123,20 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
             ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                   ctx->c->bufa);  /* the slip buffers, free while stuck */
             steps += 1;
+            ctx->h_acc = 0.0;
         } else if (fs_contact_open(wa, hT, md)) {
             ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                  ctx->c->bufa);
             steps += 1;
+            ctx->h_acc = 0.0;
         } else {
             int64_t ns = 0;
             r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);
             if (r != 0)
                 break;
             steps += ns;
+            if (ev)
+                ctx->h_acc = 0.0;
         }
         if (ev) {
             events += 1;
@@ -171,7 +176,7 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
     }
     const int M = md->M;
     const size_t abytes = sizeof(double) * (size_t)M;
-    fs_ctx ctx = {md, cache, dg, 0};
+    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0};
     double *wa = cache->wa;
     int64_t row = 0;
     for (int64_t i = 0; i < n; i++) {

@@ -99,8 +99,37 @@ static int solve_bail(int r, fs_ctx *ctx, double h, double gain)
     return 0;
 }
 
-#define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, ba, br) \
-    fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), drive, hT, d, ctx, (ba), (br), &gain)
+/* Newton's first guess (U[K], G[K]) at the fractions scale * c_j + offset of a solved step
+ * (res = bufr of that step, start u0, g0): its collocation polynomials through 0 and the
+ * nodes. The half steps, the dip's confirmation and the stop's solves start there instead of
+ * from the start values: fewer iterations (numpy_stepper.guess_from) */
+static void guess_from(const double *res, double u0, double g0, double scale, double offset,
+                       const fs_model *md, double *out)
+{
+    const int K = md->K;
+    double x[FS_KMAX + 1];
+    x[0] = 0.0;
+    for (int j = 0; j < K; j++)
+        x[j + 1] = md->cR[j];
+    for (int j = 0; j < K; j++) {
+        double y = offset + scale * md->cR[j];
+        double su = 0.0, sg = 0.0;
+        for (int i = 0; i <= K; i++) {
+            double w = 1.0;
+            for (int m = 0; m <= K; m++)
+                if (m != i)
+                    w *= (y - x[m]) / (x[i] - x[m]);
+            su += w * (i == 0 ? u0 : res[i]);
+            sg += w * (i == 0 ? g0 : res[K + i]);
+        }
+        out[j] = su;
+        out[K + j] = sg;
+    }
+}
+
+#define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, gs, ba, br) \
+    fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), (gs), drive, hT, d, ctx, (ba), (br), \
+             &gain)
 
 int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
                     double xtol, fs_ctx *ctx, int *event_out, int64_t *nsolves)
@@ -116,7 +145,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         bufa[b] = c->bufa + (size_t)b * M;
         bufr[b] = c->bufr[b];
     }
-    double gain = 0.0;
+    double gain = 0.0, gs[2 * FS_KMAX];
     int r, bail;
     double d = st->direction;
     double drive = d * md->m0 * h_F;
@@ -143,7 +172,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double err = 0.0;
     while (trusted) {
         n += 1;
-        r = SOLVE(h, a, z0, u0, sg, sf, bufa[FULL], bufr[FULL]);
+        r = SOLVE(h, a, z0, u0, sg, sf, NULL, bufa[FULL], bufr[FULL]);
         if ((bail = solve_bail(r, ctx, h, gain)))
             return bail;
         if (r == SOLVE_OK) {
@@ -159,14 +188,17 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             return FS_BAIL_CONTROL;
         }
         double hs = h;
-        r = SOLVE(h, a, z0, u0, sg, sf, bufa[FULL], bufr[FULL]);
+        r = SOLVE(h, a, z0, u0, sg, sf, NULL, bufa[FULL], bufr[FULL]);
         if (r == SOLVE_OK) {
             hs = 0.5 * h;
-            r = SOLVE(0.5 * h, a, z0, u0, sg, sf, bufa[MID], bufr[MID]);
+            guess_from(bufr[FULL], u0, sg, 0.5, 0.0, md, gs);
+            r = SOLVE(0.5 * h, a, z0, u0, sg, sf, gs, bufa[MID], bufr[MID]);
         }
-        if (r == SOLVE_OK)
+        if (r == SOLVE_OK) {
+            guess_from(bufr[FULL], u0, sg, 0.5, 0.5, md, gs);
             r = SOLVE(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][2 * K],
-                      bufr[MID][4 * K], bufa[HALF], bufr[HALF]);
+                      bufr[MID][4 * K], gs, bufa[HALF], bufr[HALF]);
+        }
         if ((bail = solve_bail(r, ctx, hs, gain)))
             return bail;
         if (r == SOLVE_OK)
@@ -198,9 +230,21 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             fac = MIN_KEEP_FIRST(4.0, g);
         }
         if (h < remaining) {
+            /* Gustafsson's predictive control (as in Hairer-Wanner's Radau5): where the error
+             * grows from step to step (a flash decelerating to its stop) the plain formula
+             * overshoots and every step is rejected once; the smaller of the two */
+            if (ctx->h_acc > 0.0 && err > 0.0) {
+                double q = ctx->h_acc / h * pow(err * err / ctx->err_acc, expo) / 0.9;
+                q = MAX_KEEP_FIRST(0.25, q);
+                q = MIN_KEEP_FIRST(5.0, q);
+                fac = MIN_KEEP_FIRST(fac, 1.0 / q);
+            }
+            ctx->h_acc = h;
+            ctx->err_acc = MAX_KEEP_FIRST(1e-2, err);
             double hn = h * fac;
             st->h_next = quantize(MIN_KEEP_FIRST(hn, md->h_max));
         } else {
+            ctx->h_acc = 0.0;
             double allowed = err == 0.0 ? INFINITY : 0.9 * h * pow(err, -expo);
             double cap = 4.0 * st->h_next;
             double lim = MIN_KEEP_FIRST(allowed, cap);
@@ -220,7 +264,8 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     int failed = 0;
     if (!event && vmin < 0.0) {
         h_neg = h * md->samples[kmin];
-        r = SOLVE(h_neg, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+        guess_from(bufr[FULL], u0, sg, md->samples[kmin], 0.0, md, gs);
+        r = SOLVE(h_neg, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
         if ((bail = solve_bail(r, ctx, h_neg, gain)))
             return bail;
         if (r == SOLVE_FAILED)
@@ -237,7 +282,8 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         if (!(lo < guess && guess < hi))
             guess = 0.5 * (lo + hi);
         for (int it = 0; it < 200; it++) {
-            r = SOLVE(guess, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+            guess_from(bufr[FULL], u0, sg, guess / h, 0.0, md, gs);
+            r = SOLVE(guess, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
             if ((bail = solve_bail(r, ctx, guess, gain)))
                 return bail;
             if (r == SOLVE_FAILED) {
@@ -262,7 +308,8 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
                 } else {
                     nxt = guess;
                 }
-                r = SOLVE(nxt, a, z0, u0, sg, sf, bufa[SCR], bufr[SCR]);
+                guess_from(bufr[FULL], u0, sg, nxt / h, 0.0, md, gs);
+                r = SOLVE(nxt, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
                 if ((bail = solve_bail(r, ctx, nxt, gain)))
                     return bail;
                 if (r == SOLVE_FAILED)
@@ -278,6 +325,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         }
     }
     if (failed) {  /* a sub-step failed: retry this step shorter (no progress yet) */
+        ctx->h_acc = 0.0;
         st->h_next = 0.25 * h;
         st->trusted = 0;
         if (st->h_next < 1e-14 * MAX_KEEP_FIRST(1.0, st->t)) {
