@@ -39,7 +39,7 @@ XFAIL: dict = {}
 # ~ eps1^(-1/2) (zdot ~ 7e4, theta(1) ~ 90 at eps1 = 1e10). With the tail states (issue 18) the
 # flashes' truncated modes are followed and eps1 = 1e8, 1e9, 1e11, 1e12 and the SI default plate
 # now converge within the bounds (si_default_plate: 4.9e-5 at tol 1e-5, 2.6e-7 at 1e-7); eps1 =
-# 1e10 still has 2.1e-3 at tol 1e-5 (9.9e-6 at 1e-7): a communication point inside a flash sees
+# 1e10 still has 2.6e-3 at tol 1e-5 (9.4e-7 at 1e-7): a communication point inside a flash sees
 # the burst's timing error as an O(1e-3) error of zdot and theta(1).
 # random_inputs_hT_neg (h_T jumps at every step of 0.01) did not converge (1.64e-8 at tol 1e-5,
 # 1.73e-8 at tol 1e-7): after a jump of h_T, p and theta move like a power of (tau - tau_jump)
