@@ -13,10 +13,14 @@ An exception out of any of them is fmi2Fatal: pythonfmu fetches and clears it, a
 is dead. So ``guard(cls)`` wraps each of these methods a class defines: any exception
 (``BaseException``) becomes an fmi2Error message naming the call, its values and the exception,
 the instance's attributes are put back as they were before the call (all or nothing even for an
-exception nobody foresaw; a method marked ``transactional`` restores its own changes instead, as
-do_step does with the core's checkpoint), and the call returns what the failed call stands for (nothing; True
+exception nobody foresaw), and the call returns what the failed call stands for (nothing; True
 for do_step; ``len(vrs)`` defaults for a getter). A getter's result is checked too (a list of
 ``len(vrs)`` values of its type), so the native side never reads past it or gets a non-number.
+
+One entry point guards itself instead, by the same rules: ``Slave.do_step``, the hot path (a
+wrapper's call and copy of the instance's attributes cost ~1 us a step, as much as the rest of
+the adapter); it is all or nothing through the core's checkpoint, and ``never_raises`` tells
+``guard`` to leave it alone.
 
 Nothing propagates, deliberately, KeyboardInterrupt and SystemExit included: raised into
 pythonfmu they would reach nobody (it clears them) and would only kill the instance. An interrupt
@@ -95,18 +99,10 @@ def report(slave, call: str, e: BaseException) -> None:
             pass
 
 
-def transactional(fn):
-    """Marks an entry point that is all or nothing by itself (it restores what it changes on
-    any exception, BaseException included): the guard then takes no copy of the instance's
-    attributes around it. For do_step, the hot path: the copy cost ~0.7 us a step."""
-    fn.transactional = True
-    return fn
-
-
 def _wrap(name: str, fn):
     on_error = ENTRY_POINTS[name][1]
     kind = _GETTER_TYPE.get(name)
-    mutates = kind is None and not getattr(fn, "transactional", False)
+    mutates = kind is None
 
     @functools.wraps(fn)
     def call(self, *args):

@@ -39,7 +39,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
-from .never_raise import guard, transactional
+from .never_raise import describe, guard, report
 from ..frogslider_core.solver import state as core_state
 from ..frogslider_core.solver.stepper import H_MAX
 
@@ -367,41 +367,49 @@ class Slave(Fmi2Slave):
         if self._current_outputs() is None:  # e.g. a Bi so small the modes overflow
             self._core = None
 
-    @transactional
     def do_step(self, current_time, step_size):
-        # Always True: after fail() the shim returns fmi2Error (False would mean fmi2Discard).
-        # All or nothing by itself (the guard copies no attributes for it: the hot path): the
-        # core's checkpoint and the output cache are the only state a step changes.
-        core = self._core
-        if core is None:
-            self.fail("fmi2DoStep called before initialization")
-            return True
-        if not (math.isfinite(step_size) and step_size >= 0.0):
-            self.fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
-            return True
-        # the communication point itself is the shim's to check (the last successful time)
-        error = self.check_inputs(self.values)
-        if error:
-            self.fail(f"fmi2DoStep: {error}")
-            return True
-        token = core.checkpoint()
-        try:  # the core keeps its state on any error, and never commits a non-finite one
-            self._cache = None
-            self.advance(core, step_size)
-            # the outputs now (cached for the master's getReal): a state whose outputs cannot
-            # be represented (a finite tau state times an SI scale overflows) is not committed
-            if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
-                core.rollback(token)
+        """fmi2DoStep. Guards itself by never_raise's rules (the hot path: no wrapper around it)
+        and is all or nothing: the core's checkpoint and the output cache are the only state a
+        step changes. Always True: after fail() the shim returns fmi2Error (False would mean
+        fmi2Discard)."""
+        try:
+            broken = self.__dict__.get("_broken")
+            if broken:
+                raise RuntimeError(broken)
+            core = self._core
+            if core is None:
+                self.fail("fmi2DoStep called before initialization")
+                return True
+            if not (math.isfinite(step_size) and step_size >= 0.0):
+                self.fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
+                return True
+            # the communication point itself is the shim's to check (the last successful time)
+            error = self.check_inputs(self.values)
+            if error:
+                self.fail(f"fmi2DoStep: {error}")
+                return True
+            token = core.checkpoint()
+            try:  # the core keeps its state on any error, and never commits a non-finite one
                 self._cache = None
-                self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, the "
-                          f"outputs after it are not representable (see above); the state is "
-                          f"kept")
-        except BaseException as e:  # noqa: BLE001 - any escape would be fmi2Fatal
-            core.rollback(token)  # also after an interrupt between the core's own updates
-            self._cache = None
-            self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
-                      f"{type(e).__name__}: {e}")
+                self.advance(core, step_size)
+                # the outputs now (cached for the master's getReal): a state whose outputs
+                # cannot be represented (a finite tau state times an SI scale overflows) is
+                # not committed
+                if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
+                    core.rollback(token)
+                    self._cache = None
+                    self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, "
+                              f"the outputs after it are not representable (see above); the "
+                              f"state is kept")
+            except BaseException as e:  # noqa: BLE001 - any escape would be fmi2Fatal
+                core.rollback(token)  # also after an interrupt between the core's own updates
+                self._cache = None
+                self.fail(f"doStep from t = {current_time!r} by {step_size!r}: "
+                          f"{type(e).__name__}: {e}")
+        except BaseException as e:  # noqa: BLE001 - never_raise's rules, by hand
+            report(self, describe(self, "do_step", (current_time, step_size)), e)
         return True
+    do_step.never_raises = True
 
     def _inputs(self) -> dict:
         return {v.name: self.values[v.name] for v in self.variables if v.causality == "input"}
