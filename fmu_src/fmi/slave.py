@@ -396,8 +396,7 @@ class Slave(Fmi2Slave):
                 # cannot be represented (a finite tau state times an SI scale overflows) is
                 # not committed
                 if self.OUTPUTS_MAY_OVERFLOW and self._current_outputs() is None:
-                    core.rollback(token)
-                    self._cache = None
+                    core.rollback(token)  # the cache stays empty: the outputs failed
                     self.fail(f"doStep from t = {current_time!r} by {step_size!r}: refused, "
                               f"the outputs after it are not representable (see above); the "
                               f"state is kept")

@@ -392,7 +392,7 @@ def simulate_case(case: Case, tol: float, probe_at=(), budget: float | None = No
     if mem_start is not None:
         mem_kb = current_rss_kb() - mem_start
     run_time = time.perf_counter() - t0
-    st = s.get_state()
+    st = s.stats()
     keep = done + 1
     return Trace(times[:keep], {k: v[:keep] for k, v in vals.items()}, hF[:done], hT[:done],
                  st["n_steps"], st["n_events"], run_time, error, s, snaps, mem_kb)

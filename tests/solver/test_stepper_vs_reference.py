@@ -46,11 +46,9 @@ SCENARIOS = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
-@pytest.mark.parametrize("tol", [1e-4, 1e-6, 1e-8])
-def test_compiled_and_reference_paths_agree(name, tol):
-    kw, inputs, dt, n = SCENARIOS[name]
-    seq = [inputs(k) for k in range(n)]
+def assert_same_run(kw, seq, dt, tol) -> dict:
+    """The compiled and the numpy path over seq: outputs to 1e-10, the same steps, events,
+    stuck flag and trusted inputs; returns the compiled path's state."""
     sa = FrogSlider(**kw, options={"tol": tol})
     sb = NumpyFrogSlider(**kw, options={"tol": tol})
     a = loop(sa, seq, dt)
@@ -60,20 +58,21 @@ def test_compiled_and_reference_paths_agree(name, tol):
     ga, gb = sa.get_state(), sb.get_state()
     assert (ga["n_steps"], ga["n_events"]) == (gb["n_steps"], gb["n_events"])
     assert ga["stuck"] == gb["stuck"] and ga["trusted_inputs"] == gb["trusted_inputs"]
+    return ga
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("tol", [1e-4, 1e-6, 1e-8])
+def test_compiled_and_reference_paths_agree(name, tol):
+    kw, inputs, dt, n = SCENARIOS[name]
+    assert_same_run(kw, [inputs(k) for k in range(n)], dt, tol)
 
 
 @pytest.mark.parametrize("tol", [1e-4, 1e-6])
 def test_compiled_and_reference_paths_agree_on_a_light_plate(tol):
     """eps1 = 1e10 (SPEC §10): six flashes, each decelerating to its stop through steps of
     shrinking length, the predictive step-size control's case; the same steps and events."""
-    seq = [(1.0, 1.0)] * 60
-    sa = FrogSlider(eps1=1e10, options={"tol": tol})
-    sb = NumpyFrogSlider(eps1=1e10, options={"tol": tol})
-    a, b = loop(sa, seq, 0.05), loop(sb, seq, 0.05)
-    assert np.max(np.abs(a - b) / (1.0 + np.max(np.abs(b), axis=0))) < 1e-10
-    ga, gb = sa.get_state(), sb.get_state()
-    assert (ga["n_steps"], ga["n_events"]) == (gb["n_steps"], gb["n_events"])
-    assert ga["n_events"] == 6
+    assert assert_same_run(dict(eps1=1e10), [(1.0, 1.0)] * 60, 0.05, tol)["n_events"] == 6
 
 
 @settings(max_examples=25, deadline=None, derandomize=True)

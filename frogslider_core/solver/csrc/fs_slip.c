@@ -127,8 +127,8 @@ static void guess_from(const double *res, double u0, double g0, double scale, do
     }
 }
 
-#define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, gs, ba, br) \
-    fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), (gs), drive, hT, d, ctx, (ba), (br), \
+#define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, guess_, ba, br) \
+    fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), (guess_), drive, hT, d, ctx, (ba), (br), \
              &gain)
 
 int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,

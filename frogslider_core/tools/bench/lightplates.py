@@ -17,7 +17,7 @@ def _run(params, h_F, h_T, tol):
     c0 = time.process_time()
     s.advance_batch([0.05] * 400, h_F, h_T, record=True)
     cpu = time.process_time() - c0
-    st = s.get_state()
+    st = s.stats()
     return cpu, st["n_steps"], st["n_events"]
 
 
