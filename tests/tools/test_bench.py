@@ -87,3 +87,12 @@ def test_bench_smoke_writes_the_report(tmp_path):
     assert sum("the fastest baseline at equal accuracy" in ln for ln in lines) == 4
     assert any("err~tol slope" in ln for ln in lines)
     assert R["reference"]["cross"]["err"] < 1e-6
+    # the slope diagnosis: outputs every 1, so the 0.05 grid does not cut the steps (fewer
+    # steps at the loose tol), its error taken on its own points; it has its own plot
+    coarse = [r for r in R["rows"] if r["family"] == "core, outputs every 1"]
+    core = [r for r in R["rows"] if r["family"] == "core"]
+    assert [r["value"] for r in coarse] == [r["value"] for r in core]
+    assert coarse[0]["n_steps"] < core[0]["n_steps"]
+    assert all(0 < r["err"] <= 10 * r["value"] for r in coarse)
+    assert (tmp_path / "err_vs_tol.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "### Error against the tolerance" in md

@@ -14,7 +14,7 @@ One run measures, side by side on the paper's eps1 = 800 scene (Fig. 3, stick-sl
   the FMU next to a trivial pythonfmu FMU (one input copied to one output), a cProfile of the core;
 - the targets (speed against the baselines, cold start, light plates) as PASS/FAIL lines.
 
-Writes DIR/bench.md, DIR/work_precision.png, DIR/scaling.png, DIR/profile.txt, DIR/bench.json.
+Writes DIR/bench.md, DIR/work_precision.png, DIR/scaling.png, DIR/err_vs_tol.png, DIR/profile.txt, DIR/bench.json.
 """
 from __future__ import annotations
 
@@ -115,8 +115,10 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
     R = dict(config=cfg.name, rows=[], notes=[])
     rows = R["rows"]
 
-    def add(family, knob, value, vals, cpu, wall, nrep, **extra):
-        e = rel_errors(vals, ref, mask) if ref is not None else {}
+    def add(family, knob, value, vals, cpu, wall, nrep, against=None, **extra):
+        """against: (reference, mask) of a run on another output grid"""
+        r_, m_ = against or (ref, mask)
+        e = rel_errors(vals, r_, m_) if r_ is not None else {}
         row = dict(family=family, knob=knob, value=value, cpu=cpu, wall=wall, repeats=nrep,
                    **e, **extra)
         rows.append(row)
@@ -142,7 +144,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
                           mol=kw, mol_cpu=mol_cpu, mol_nfev=mol_ref.get("nfev"), cross=cross)
     log(f"reference vs reference_mol: {fmt(cross['err'])}")
 
-    def measure(family, knob, value, fn, values, extra=lambda r: {}, repeats=None):
+    def measure(family, knob, value, fn, values, extra=lambda r: {}, repeats=None, against=None):
         """Time fn (skipped once the family had a run above cfg.cap; failures are rows)."""
         if any(r_["family"] == family and r_.get("cpu", 0.0) > cfg.cap for r_ in rows):
             R["notes"].append(f"{family} {knob} = {fmt(value)} skipped: an easier run took "
@@ -157,7 +159,7 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
             R["notes"].append(f"{family} {knob} = {fmt(value)} failed: {type(e).__name__}: {e}")
             log(f"{family} {knob}={fmt(value)} failed: {e}")
             return None
-        return add(family, knob, value, values(r), cpu, wall, nrep, **extra(r))
+        return add(family, knob, value, values(r), cpu, wall, nrep, against, **extra(r))
 
     core_stats = lambda r: {"n_steps": r.stats.get("n_steps"), "n_modes": r.stats.get("n_modes"),
                             "n_tail": r.stats.get("n_tail")}
@@ -166,6 +168,17 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
     for tol in cfg.core_tols:
         sc = replace(scene, tol=tol)
         measure("core", "tol", tol, lambda: simulate(sc), lambda r: r.values, core_stats)
+
+    # --- the core with outputs every cfg.coarse_dt: its steps are then not cut at the 0.05 grid,
+    # so this is what the error control gives where the output grid does not set the steps
+    # (the error against the reference at those points; not a target, a diagnosis of the
+    # err~tol slope: docs/accuracy.md)
+    sub = int(round(cfg.coarse_dt / scene.dt))
+    coarse = ({k: np.asarray(v)[::sub] for k, v in ref.items()}, mask[::sub])
+    for tol in cfg.core_tols:
+        sc = replace(scene, tol=tol, dt=cfg.coarse_dt)
+        measure(f"core, outputs every {cfg.coarse_dt:g}", "tol", tol, lambda: simulate(sc),
+                lambda r: r.values, core_stats, against=coarse)
 
     # --- the same on the numpy reference of the stepper (baselines.numpy_stepper) ---------------
     from ...baselines.numpy_stepper import NumpyFrogSlider

@@ -33,6 +33,7 @@ class Config:
     ref_mol: dict = field(default_factory=lambda: dict(method="Radau", scheme="chebyshev", N=32,
                                                        rtol=1e-12, atol=1e-14))
     core_tols: tuple = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+    coarse_dt: float = 1.0                # the core with outputs this far apart (slope diagnosis)
     mode_tol: float = 1e-10               # tol of the mode-count sweep
     mode_counts: tuple = (16, 32, 64, 128, 256, 512, 1024, 2048, 4096)
     fixed_h: tuple = (0.05, 0.025, 0.0125, 0.00625)   # core with capped step (order check)

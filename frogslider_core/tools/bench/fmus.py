@@ -142,6 +142,10 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
     med["overhead_direct"] = med["overhead_difference"] = med["fmu_dostep"] - med["core_advance"]
     med["overhead_step_direct"] = med["overhead_step_difference"] = \
         med["fmu_step"] - med["core_step"]
+    # the same ratio within each round (the spread the target's one number hides)
+    med["overhead_ratio_rounds"] = sorted(
+        (f - c) / t for f, c, t in zip(res["fmu_dostep"], res["core_advance"],
+                                       res["trivial_dostep_with_core"]))
     med["n"] = n
     med["rounds"] = cfg.step_rounds
     med["dt"] = dt

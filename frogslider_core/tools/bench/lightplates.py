@@ -1,7 +1,8 @@
 """Light plates (SPEC §10): the SI FMU's default plate has eps1 ~ 1.2e10, where each slip is a
 flash of ~eps1^-1/2 in tau. Cost of tau 0..20 (steps of 0.05) on the core at the scene's
 tolerance for eps1 = 1e8 ... 1e12 and the SI default plate (PlateSI() mapped to tau, its default
-inputs), side by side with the paper's eps1 = 800 scene in the same run."""
+inputs), side by side with the paper's eps1 = 800 scene in the same run: the cases in turn, round by
+round, and each ratio the median of the rounds' ratios."""
 from __future__ import annotations
 
 import statistics
@@ -29,12 +30,16 @@ def light_plates(tol: float, repeats: int = 5) -> list[dict]:
               for e in (1e8, 1e9, 1e10, 1e11, 1e12)]
     cases.append(("SI default plate (1.57 kg)", plate.parameters(), plate.h_F(9.31e4),
                   plate.h_T(plate.T_ref + 5.0)))
+    # interleaved: every round runs each case once, so a change of the machine's load between
+    # cases hits them alike; the ratio to the paper scene is taken within each round
+    runs = [[] for _ in cases]
+    for _ in range(repeats):
+        for k, (name, params, h_F, h_T) in enumerate(cases):
+            runs[k].append(_run(params, h_F, h_T, tol))
     rows = []
-    for name, params, h_F, h_T in cases:
-        runs = [_run(params, h_F, h_T, tol) for _ in range(repeats)]
-        rows.append({"case": name, "eps1": params.eps1, "cpu": statistics.median(r[0] for r in runs),
-                     "steps": runs[0][1], "events": runs[0][2]})
-    base = rows[0]["cpu"]
-    for r in rows:
-        r["ratio"] = r["cpu"] / base
+    for (name, params, _, _), rr in zip(cases, runs):
+        ratios = sorted(r[0] / b[0] for r, b in zip(rr, runs[0]))
+        rows.append({"case": name, "eps1": params.eps1, "cpu": statistics.median(r[0] for r in rr),
+                     "steps": rr[0][1], "events": rr[0][2], "ratio": statistics.median(ratios),
+                     "ratio_range": (ratios[0], ratios[-1])})
     return rows

@@ -32,13 +32,49 @@ def _style(fam):
     return "k", ".", "-"
 
 
+COARSE = "core, outputs every"
+
+
+def plot_err_vs_tol(R: dict, path: Path) -> None:
+    """Error against tol for the core's families: tolerance proportionality at a glance."""
+    from ...analysis.plotting import plt
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    tols = []
+    for fam in dict.fromkeys(r["family"] for r in R["rows"]):
+        if not (fam in ("core", "core lean (zdot, p only)") or fam.startswith(COARSE)):
+            continue
+        fr = [r for r in _family(R, fam) if math.isfinite(r.get("err", math.inf))]
+        if not fr:
+            continue
+        c, mk, ls = _style(fam) if not fam.startswith(COARSE) else ("C6", "s", "-.")
+        ax.plot([r["value"] for r in fr], [max(r["err"], 1e-16) for r in fr], color=c,
+                marker=mk, ls=ls, label=fam)
+        tols += [r["value"] for r in fr]
+    if tols:
+        lo, hi = min(tols), max(tols)
+        ax.plot([lo, hi], [lo, hi], color="0.4", lw=0.8, ls="--", label="err = tol")
+    floor = R["reference"]["cross"]["err"]
+    if floor and floor > 0:
+        ax.axhline(floor, color="0.3", lw=0.8, ls=":", label="reference vs reference_mol")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("tol")
+    ax.set_ylabel("max relative error on tau in [1, 20]")
+    ax.set_title("error against tolerance, eps1 = 800 stick-slip scene")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_work_precision(R: dict, path: Path) -> None:
     from ...analysis.plotting import plt
     fig, ax = plt.subplots(figsize=(9, 6.5))
     floor = R["reference"]["cross"]["err"]
     for fam in dict.fromkeys(r["family"] for r in R["rows"]):
         fr = [r for r in _family(R, fam) if math.isfinite(r.get("err", math.inf))]
-        if not fr:
+        if not fr or fam.startswith(COARSE):  # fewer outputs: not the same work
             continue
         c, mk, ls = _style(fam)
         ax.plot([r["cpu"] for r in fr], [max(r["err"], 1e-16) for r in fr], color=c, marker=mk,

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from .common import Config, slope, fmt, md_table, text_table, _jsonable, mol_family, _family, _neg
-from .plots import plot_work_precision, plot_scaling
+from .plots import COARSE, plot_err_vs_tol, plot_work_precision, plot_scaling
 
 
 # ------------------------------------------------------------------------------ report
@@ -119,7 +119,10 @@ def analyse(R: dict, cfg: Config) -> None:
                              f"{ps['fmu_dostep_dt0'] / ps['trivial_dostep']:.2f}); master's whole "
                              f"step {1e6 * ps['overhead_step_direct']:.2f} us vs trivial "
                              f"{1e6 * ps['trivial_step']:.2f} us; difference method "
-                             f"{1e6 * ps['overhead_difference']:.1f} us"))
+                             f"{1e6 * ps['overhead_difference']:.1f} us"
+                             + ("; per round {:.2f} .. {:.2f}".format(
+                                 ps["overhead_ratio_rounds"][0], ps["overhead_ratio_rounds"][-1])
+                                if ps.get("overhead_ratio_rounds") else "")))
     else:
         T.append(dict(name="per-doStep overhead <= 1.1x the trivial FMU's", ok=None,
                       detail="FMU not run"))
@@ -135,7 +138,10 @@ def analyse(R: dict, cfg: Config) -> None:
         T.append(dict(name="the SI default plate (tau 0..20) <= 3x the paper's eps1 = 800 scene "
                            "(core alone)", ok=si["ratio"] <= 3.0, ratio=si["ratio"],
                       detail=f"{si['cpu']:.3g} s, {si['steps']} steps, {si['events']} events vs "
-                             f"{lp[0]['cpu']:.3g} s, {lp[0]['steps']} steps"))
+                             f"{lp[0]['cpu']:.3g} s, {lp[0]['steps']} steps (median of the "
+                             f"rounds' ratios"
+                             + (", range {:.2f} .. {:.2f})".format(*si["ratio_range"])
+                                if si.get("ratio_range") else ")")))
     cs = R.get("cold_start")
     if cs and not cs.get("error"):
         for key, goal, what in (("fresh", 1.3, "a fresh process running the paper scene"),
@@ -226,6 +232,7 @@ def analyse(R: dict, cfg: Config) -> None:
 def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
     plot_work_precision(R, out_dir / "work_precision.png")
     plot_scaling(R, out_dir / "scaling.png")
+    plot_err_vs_tol(R, out_dir / "err_vs_tol.png")
     rows = R["rows"]
     ref = R["reference"]
     L = [f"# FrogSlider benchmark ({cfg.name})", ""]
@@ -264,6 +271,19 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
             L += ["Speed-up of the core over the fastest baseline (solve_ivp or Volterra) at equal"
                   " accuracy: " + ", ".join(f"{v:.3g}x at {lv:g}" for lv, v in sp.items()) + ".",
                   ""]
+    coarse = [o for o in R["orders"] if o["family"].startswith(COARSE)]
+    core_o = [o for o in R["orders"] if o["family"] == "core"]
+    if coarse and core_o:
+        L += ["### Error against the tolerance", "",
+              "![err vs tol](err_vs_tol.png)", "",
+              f"`{coarse[0]['family']}`: the same scene with outputs that far apart, so that the "
+              "output grid does not cut the steps; its error is taken at those points against "
+              "the reference. Slope of log err against log tol over all its tolerances: "
+              f"{fmt(coarse[0].get('err_vs_tol'), 3)}, against {fmt(core_o[0].get('err_vs_tol'), 3)} "
+              "with outputs every 0.05, where the 0.05 grid, not the error control, sets the steps "
+              "at loose tolerances (docs/accuracy.md, 'Error against the tolerance'). Its CPU "
+              "times are not comparable (fewer outputs) and it is left out of the "
+              "work-precision plot.", ""]
     if R["notes"]:
         L += ["Notes:", "", *[f"- {n}" for n in R["notes"]], ""]
     L += ["## Observed orders", "",
@@ -301,11 +321,13 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               "(`tools/bench/lightplates.py`); the SI FMU's default plate is PlateSI() mapped to "
               "tau with its default inputs. Each slip of a light plate is a flash of "
               "~eps1^-1/2 in tau: the steps go into the flashes, and the step coefficients of "
-              "their ever-new step sizes are computed afresh.", "",
-              "| case | eps1 | CPU s | ratio to eps1 = 800 | steps | events |",
-              "|---|---|---|---|---|---|"]
-        L += [f"| {r['case']} | {r['eps1']:.3g} | {r['cpu']:.3g} | {r['ratio']:.1f} | "
-              f"{r['steps']} | {r['events']} |" for r in R["light_plates"]]
+              "their ever-new step sizes are computed afresh. The cases run in turn, round by "
+              "round; the ratio is the median of the rounds' ratios, with their range.", "",
+              "| case | eps1 | CPU s | ratio to eps1 = 800 | range over rounds | steps | events |",
+              "|---|---|---|---|---|---|---|"]
+        L += [f"| {r['case']} | {r['eps1']:.3g} | {r['cpu']:.3g} | {r['ratio']:.2f} | "
+              + ("{:.2f} .. {:.2f}".format(*r["ratio_range"]) if r.get("ratio_range") else "-")
+              + f" | {r['steps']} | {r['events']} |" for r in R["light_plates"]]
         L += [""]
     cs = R.get("cold_start")
     if cs:
