@@ -262,8 +262,8 @@ def held_intervals(grid: np.ndarray, hF: Input, hT: Input):
     inside = hF.breakpoints(grid[0], grid[-1]) + hT.breakpoints(grid[0], grid[-1])
     cuts = np.union1d(grid, inside) if inside else grid
     ends = cuts[1:]
-    return (cuts, np.diff(cuts), hF.at(cuts[:-1]), hT.at(cuts[:-1]), np.isin(ends, grid),
-            hF.at(ends))
+    record = np.isin(ends, grid) if inside else np.ones(ends.size, dtype=bool)
+    return cuts, np.diff(cuts), hF.at(cuts[:-1]), hT.at(cuts[:-1]), record, hF.at(ends)
 
 
 def simulate(scene: Scene, slider: FrogSlider | None = None, progress=None) -> Result:

@@ -77,7 +77,7 @@ int fs_coefficients(double h, const fs_model *md, fs_cache *c)
             double lam = md->lam[m], cm = md->c[m], w_p = md->w_p[m];
             double z = ch * lam;
             fs_phis(z, K, ph);
-            double e = fabs(z) < 1.0 ? 1.0 + z * ph[0] : exp(z);  /* e^z = 1 + z phi_1(z) */
+            double e = fabs(z) < 1.0 ? 1.0 + z * ph[0] : fs_exp(z);  /* e^z = 1 + z phi_1(z) */
             cE[(size_t)j * M + m] = e;
             cWpE[(size_t)j * M + m] = w_p * e;
             double wpc = w_p * cm;

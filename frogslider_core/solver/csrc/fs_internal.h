@@ -60,13 +60,21 @@ typedef struct {
     double h_acc, err_acc;
 } fs_ctx;
 
+/* exp(z), with 0 straight away where it underflows to 0 anyway (z < -745.13): libm's
+ * underflow path (errno, the FP flags) costs a call each time, and a light plate's flash runs
+ * the Stribeck law at u / v_s >> 745 in every Newton iteration. The same bits as exp. */
+static inline double fs_exp(double z)
+{
+    return z < -745.5 ? 0.0 : exp(z);
+}
+
 /* f and df/du of a law (df may be NULL): 0, or FS_BAIL_LAW. The Stribeck law inline (hot). */
 FS_HIDDEN int fs_law_eval_other(const fs_law *law, double u, double *f, double *df);
 
 static inline int fs_law_eval(const fs_law *law, double u, double *f, double *df)
 {
     if (law->kind == FS_LAW_STRIBECK) {
-        double e = exp(-u / law->v_s);
+        double e = fs_exp(-u / law->v_s);
         *f = law->f_c + law->f_s * e + law->f_v * u;
         if (df)
             *df = -law->f_s / law->v_s * e + law->f_v;

@@ -12,7 +12,7 @@ static void stuck_a(const double *a0, double s, double hT, const fs_model *md, d
     for (int m = 0; m < M; m++) {
         double z = -s * md->lam[m];
         double phi1 = z == 0.0 ? 1.0 : expm1(z) / z;
-        out[m] = exp(z) * a0[m] + (s * phi1) * (gain * md->c[m]);
+        out[m] = fs_exp(z) * a0[m] + (s * phi1) * (gain * md->c[m]);
     }
 }
 
@@ -57,7 +57,7 @@ static int scan_first(const crossing *x, const double *a0, double S, int Kg, dou
     double *r = scan, *S1 = scan + M, *E = scan + 2 * M, *Sm = scan + 3 * M;
     for (int m = 0; m < M; m++) {
         double z = -ds * md->lam[m];
-        r[m] = exp(z);
+        r[m] = fs_exp(z);
         S1[m] = ds * (z == 0.0 ? 1.0 : expm1(z) / z);
         E[m] = 1.0;
         Sm[m] = 0.0;
