@@ -106,6 +106,7 @@ void fs_cache_clear(fs_cache *c)
         c->used[s] = 0;
     }
     c->clock = 0;
+    c->gw_ok = 0;
 }
 
 fs_cache *fs_cache_new(int K, int M, int C)

@@ -46,6 +46,9 @@ struct fs_cache {
     double *work;   /* M */
     double *bufa;   /* 4 x M: full, mid, half, scratch */
     double bufr[4][RES_LEN];
+    /* Newton's guess weights of the two half steps (fs_slip.c half_weights); gw_ok: computed */
+    double gw[2][FS_KMAX * (FS_KMAX + 1)];
+    int gw_ok;
 };
 
 /* what every step needs */

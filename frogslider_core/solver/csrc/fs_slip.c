@@ -99,12 +99,10 @@ static int solve_bail(int r, fs_ctx *ctx, double h, double gain)
     return 0;
 }
 
-/* Newton's first guess (U[K], G[K]) at the fractions scale * c_j + offset of a solved step
- * (res = bufr of that step, start u0, g0): its collocation polynomials through 0 and the
- * nodes. The half steps, the dip's confirmation and the stop's solves start there instead of
- * from the start values: fewer iterations (numpy_stepper.guess_from) */
-static void guess_from(const double *res, double u0, double g0, double scale, double offset,
-                       const fs_model *md, double *out)
+/* The Lagrange weights W[j (K+1) + i] that carry values at 0 and the nodes (x_0 = 0, x_i = c_i)
+ * to the fractions y_j = scale * c_j + offset: Newton's first guess at those fractions of a
+ * solved step (guess_from) */
+static void guess_weights(double scale, double offset, const fs_model *md, double *W)
 {
     const int K = md->K;
     double x[FS_KMAX + 1];
@@ -113,18 +111,55 @@ static void guess_from(const double *res, double u0, double g0, double scale, do
         x[j + 1] = md->cR[j];
     for (int j = 0; j < K; j++) {
         double y = offset + scale * md->cR[j];
-        double su = 0.0, sg = 0.0;
         for (int i = 0; i <= K; i++) {
             double w = 1.0;
             for (int m = 0; m <= K; m++)
                 if (m != i)
                     w *= (y - x[m]) / (x[i] - x[m]);
+            W[j * (K + 1) + i] = w;
+        }
+    }
+}
+
+/* Newton's first guess (U[K], G[K]) at the fractions of W (guess_weights) of a solved step
+ * (res = bufr of that step, start u0, g0): its collocation polynomials through 0 and the
+ * nodes. The half steps, the dip's confirmation and the stop's solves start there instead of
+ * from the start values: fewer iterations (numpy_stepper.guess_from) */
+static void guess_with(const double *res, double u0, double g0, const double *W, int K,
+                       double *out)
+{
+    for (int j = 0; j < K; j++) {
+        double su = 0.0, sg = 0.0;
+        for (int i = 0; i <= K; i++) {
+            double w = W[j * (K + 1) + i];
             su += w * (i == 0 ? u0 : res[i]);
             sg += w * (i == 0 ? g0 : res[K + i]);
         }
         out[j] = su;
         out[K + j] = sg;
     }
+}
+
+/* the same at the fractions scale * c_j + offset (weights computed here: the dip and the stop,
+ * whose fractions vary; the half steps' two sets are the cache's, computed once) */
+static void guess_from(const double *res, double u0, double g0, double scale, double offset,
+                       const fs_model *md, double *out)
+{
+    double W[FS_KMAX * (FS_KMAX + 1)];
+    guess_weights(scale, offset, md, W);
+    guess_with(res, u0, g0, W, md->K, out);
+}
+
+/* the half steps' weights (fractions c_j / 2 and 1/2 + c_j / 2), once per cache: they depend
+ * only on the nodes, fixed by K */
+static const double *half_weights(const fs_model *md, fs_cache *c, int second)
+{
+    if (!c->gw_ok) {
+        guess_weights(0.5, 0.0, md, c->gw[0]);
+        guess_weights(0.5, 0.5, md, c->gw[1]);
+        c->gw_ok = 1;
+    }
+    return c->gw[second];
 }
 
 #define SOLVE(hh, a0_, z0_, u0_, g0_, f0_, guess_, ba, br) \
@@ -191,11 +226,11 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         r = SOLVE(h, a, z0, u0, sg, sf, NULL, bufa[FULL], bufr[FULL]);
         if (r == SOLVE_OK) {
             hs = 0.5 * h;
-            guess_from(bufr[FULL], u0, sg, 0.5, 0.0, md, gs);
+            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 0), K, gs);
             r = SOLVE(0.5 * h, a, z0, u0, sg, sf, gs, bufa[MID], bufr[MID]);
         }
         if (r == SOLVE_OK) {
-            guess_from(bufr[FULL], u0, sg, 0.5, 0.5, md, gs);
+            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 1), K, gs);
             r = SOLVE(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][2 * K],
                       bufr[MID][4 * K], gs, bufa[HALF], bufr[HALF]);
         }
