@@ -273,7 +273,16 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
                   ""]
     coarse = [o for o in R["orders"] if o["family"].startswith(COARSE)]
     core_o = [o for o in R["orders"] if o["family"] == "core"]
+    window = lambda fam: [r for r in _family(R, fam) if 1e-10 * (1 - 1e-9) <= r["value"]
+                          <= 1e-4 * (1 + 1e-9) and math.isfinite(r.get("err", math.inf))]
     if coarse and core_o:
+        cw, kw = window(coarse[0]["family"]), window("core")
+        in_window = (f"Over tol 1e-4..1e-10 (the target's window): slope "
+                     f"{fmt(slope([r['value'] for r in cw], [r['err'] for r in cw]), 3)}, largest "
+                     f"err/tol {max(r['err'] / r['value'] for r in cw):.2g}; with outputs every "
+                     f"0.05: slope {fmt(slope([r['value'] for r in kw], [r['err'] for r in kw]), 3)}"
+                     f", largest err/tol {max(r['err'] / r['value'] for r in kw):.2g}. "
+                     if cw and kw else "")
         L += ["### Error against the tolerance", "",
               "![err vs tol](err_vs_tol.png)", "",
               f"`{coarse[0]['family']}`: the same scene with outputs that far apart, so that the "
@@ -281,7 +290,8 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               "the reference. Slope of log err against log tol over all its tolerances: "
               f"{fmt(coarse[0].get('err_vs_tol'), 3)}, against {fmt(core_o[0].get('err_vs_tol'), 3)} "
               "with outputs every 0.05, where the 0.05 grid, not the error control, sets the steps "
-              "at loose tolerances (docs/accuracy.md, 'Error against the tolerance'). Its CPU "
+              "at loose tolerances (docs/accuracy.md, 'Error against the tolerance'). "
+              + in_window + "Its CPU "
               "times are not comparable (fewer outputs) and it is left out of the "
               "work-precision plot.", ""]
     if R["notes"]:
