@@ -51,7 +51,7 @@ class Config:
     tau_end_mol: bool = True
     step_dt: float = 1e-3                 # per-doStep overhead measurement
     step_n: int = 1000
-    step_rounds: int = 5
+    step_rounds: int = 9
     cold_repeats: int = 5                 # alternating fresh processes per FMU (cold start)
     repeats: int = 5                      # timing: at most this many repeats...
     budget: float = 3.0                   # ...while their CPU time stays below this
