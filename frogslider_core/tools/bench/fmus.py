@@ -134,11 +134,42 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
                         s.getReal(y)
                 put(key, (clock() - c0) / n)
                 sl.free()
+            # paired, step by step: each FMU doStep and the same step on a core alone, one after
+            # the other, timed call by call; their difference is the overhead at that step (the
+            # same physics, the same cache state), and the trivial FMU's doStep is timed the same
+            # way with the core's advance between its calls
+            sl = FmuSlave(frog_fmu, f"frog{r}paired", fz, params, scene.tol)
+            s, t, core = sl.s, 0.0, scene.make_slider()
+            pc = time.perf_counter
+            for _ in range(n):
+                t0 = pc()
+                s.doStep(t, dt)
+                t1 = pc()
+                core.advance(dt, 1.0, 1.0)
+                t2 = pc()
+                t += dt
+                put("paired_overhead", (t1 - t0) - (t2 - t1))
+            sl.free()
+            sl = FmuSlave(trivial_fmu, f"triv{r}paired", tz)
+            s, t, core = sl.s, 0.0, scene.make_slider()
+            for _ in range(n):
+                core.advance(dt, 1.0, 1.0)
+                t0 = pc()
+                s.doStep(t, dt)
+                put("paired_trivial", pc() - t0)
+                t += dt
+            sl.free()
             log(f"per-step round {r + 1}/{cfg.step_rounds}")
     finally:
         shutil.rmtree(fz, ignore_errors=True)
         shutil.rmtree(tz, ignore_errors=True)
     med = {k: statistics.median(v) for k, v in res.items()}
+    # the paired estimate per round, and over all steps of all rounds
+    med["paired_ratio_rounds"] = sorted(
+        statistics.median(res["paired_overhead"][k * n:(k + 1) * n])
+        / statistics.median(res["paired_trivial"][k * n:(k + 1) * n])
+        for k in range(cfg.step_rounds))
+    med["paired_ratio"] = med["paired_overhead"] / med["paired_trivial"]
     med["overhead_direct"] = med["overhead_difference"] = med["fmu_dostep"] - med["core_advance"]
     med["overhead_step_direct"] = med["overhead_step_difference"] = \
         med["fmu_step"] - med["core_step"]

@@ -108,12 +108,21 @@ def analyse(R: dict, cfg: Config) -> None:
     ps = R.get("per_step")
     if ps:
         floor = ps["trivial_dostep_with_core"]
-        ratio = ps["overhead_direct"] / floor
+        ratio_loops = ps["overhead_direct"] / floor
+        paired = ps.get("paired_ratio")
+        ratio = paired if paired is not None else ratio_loops
+        pr = ps.get("paired_ratio_rounds")
         T.append(dict(name=f"per-doStep overhead (dt = {ps['dt']:g}) <= 1.1x the trivial "
                            f"FMU's doStep", ok=ratio <= 1.1, ratio=ratio,
-                      detail=f"FrogSlider doStep minus the core's advance "
+                      detail=(f"paired step by step: FrogSlider doStep minus the same step on "
+                              f"the core {1e6 * ps['paired_overhead']:.2f} us vs trivial doStep "
+                              f"{1e6 * ps['paired_trivial']:.2f} us (medians over "
+                              f"{ps['rounds'] * ps['n']} steps; per round {pr[0]:.2f} .. "
+                              f"{pr[-1]:.2f}); " if paired is not None else "")
+                             + f"separate loops: FrogSlider doStep minus the core's advance "
                              f"{1e6 * ps['overhead_direct']:.2f} us vs trivial doStep with the "
-                             f"core's work between steps {1e6 * floor:.2f} us; hot loops: "
+                             f"core's work between steps {1e6 * floor:.2f} us (ratio "
+                             f"{ratio_loops:.2f}); hot loops: "
                              f"FrogSlider doStep(dt=0) {1e6 * ps['fmu_dostep_dt0']:.2f} us vs "
                              f"trivial {1e6 * ps['trivial_dostep']:.2f} us (ratio "
                              f"{ps['fmu_dostep_dt0'] / ps['trivial_dostep']:.2f}); master's whole "
@@ -391,6 +400,14 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               f"{us('fmu_dostep_dt0')} | | | {us('trivial_dostep')} |",
               f"| doStep with the core's advance run between doSteps (cold caches) | | "
               f"{us('overhead_direct')} | | {us('trivial_dostep_with_core')} |",
+              *([f"| paired step by step (wall; the target's numbers) | | "
+                 f"{us('paired_overhead')} | | {us('paired_trivial')} |"]
+                if ps.get("paired_overhead") is not None else []),
+              "", "Paired step by step: each FMU doStep is followed by the same step on a core "
+              "alone, both timed call by call, and the overhead is the median over all steps of "
+              "all rounds of their difference; the trivial FMU's doStep is timed the same way with "
+              "the core's advance between its calls. It pairs the same physics and cache state, "
+              "where the difference of two loops' medians above carries both loops' noise.",
               "", "A doStep that follows real physics costs more than the same call in a hot "
               "loop (the FMI/fmpy/pythonfmu path is evicted from the caches by the core's work); "
               "the like-for-like floor is the trivial FMU's doStep with the core's advance run "
