@@ -43,6 +43,45 @@ def build_trivial_fmu(dest: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=dest))
 
 
+def python_layer(unzipped: Path, scene: Scene, cfg: Config) -> dict:
+    """The FMU's Python slave in-process, without the FMI, fmpy and pythonfmu layers: its
+    do_step paired step by step with the same step on a core alone (``py_overhead``), the trivial
+    FMU's do_step (``py_trivial``) and the core's checkpoint (``py_checkpoint``), each a list of
+    per-call wall times (perf_counter)."""
+    import importlib.util
+    resources = unzipped / "resources"
+    spec = importlib.util.spec_from_file_location("_bench_frogslider_entry",
+                                                  resources / "FrogSlider.py")
+    entry = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(entry)
+    m = entry.FrogSlider(instance_name="bench-python-layer", resources=str(resources))
+    m.setup_experiment(0.0, None, scene.tol)
+    m.enter_initialization_mode()
+    m.exit_initialization_mode()
+    spec = importlib.util.spec_from_file_location("_bench_trivial", TRIVIAL_FMU)
+    triv = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(triv)
+    tr = triv.TrivialCopy(instance_name="bench-python-trivial", resources=None)
+    core, fmu_core = scene.make_slider(), m._core
+    pc, dt, t = time.perf_counter, cfg.step_dt, 0.0
+    out = {"py_overhead": [], "py_trivial": [], "py_checkpoint": []}
+    for _ in range(cfg.step_rounds * cfg.step_n):
+        t0 = pc()
+        m.do_step(t, dt)
+        t1 = pc()
+        core.advance(dt, 1.0, 1.0)
+        t2 = pc()
+        tr.do_step(t, dt)
+        t3 = pc()
+        fmu_core.checkpoint()
+        t4 = pc()
+        t += dt
+        out["py_overhead"].append((t1 - t0) - (t2 - t1))
+        out["py_trivial"].append(t3 - t2)
+        out["py_checkpoint"].append(t4 - t3)
+    return out
+
+
 def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config, log) -> dict:
     """CPU time per step at dt = cfg.step_dt, from tau = 0 on fresh instances, medians of rounds.
 
@@ -160,6 +199,7 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
                 t += dt
             sl.free()
             log(f"per-step round {r + 1}/{cfg.step_rounds}")
+        res.update(python_layer(Path(fz), scene, cfg))
     finally:
         shutil.rmtree(fz, ignore_errors=True)
         shutil.rmtree(tz, ignore_errors=True)

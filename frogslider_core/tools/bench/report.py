@@ -403,6 +403,9 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               *([f"| paired step by step (wall; the target's numbers) | | "
                  f"{us('paired_overhead')} | | {us('paired_trivial')} |"]
                 if ps.get("paired_overhead") is not None else []),
+              *([f"| the Python slave's do_step alone, in-process (paired; of it, the "
+                 f"checkpoint {us('py_checkpoint')}) | | {us('py_overhead')} | | "
+                 f"{us('py_trivial')} |"] if ps.get("py_overhead") is not None else []),
               "", "Paired step by step: each FMU doStep is followed by the same step on a core "
               "alone, both timed call by call, and the overhead is the median over all steps of "
               "all rounds of their difference; the trivial FMU's doStep is timed the same way with "
