@@ -96,3 +96,18 @@ def test_bench_smoke_writes_the_report(tmp_path):
     assert all(0 < r["err"] <= 10 * r["value"] for r in coarse)
     assert (tmp_path / "err_vs_tol.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "### Error against the tolerance" in md
+
+
+def test_ab_tool_runs_two_builds_side_by_side():
+    """The A/B tool on one build twice: the same steps, events and bits, and the stepper that
+    was loaded before is back afterwards."""
+    from frogslider_core.solver import cstepper
+    from frogslider_core.tools.bench import ab
+    before = cstepper.load()
+    path = before._name
+    rows = ab.compare([path, path], rounds=1)
+    assert [r["case"] for r in rows] == [c[0] for c in ab.cases()]
+    for r in rows:
+        assert (r["steps0"], r["events0"]) == (r["steps1"], r["events1"]) and r["steps0"] > 0
+        assert r["maxdiff"] == 0.0 and r["cpu0"] > 0 and r["cpu1"] > 0
+    assert cstepper.load() is before
