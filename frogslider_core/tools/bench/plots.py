@@ -53,14 +53,21 @@ def plot_err_vs_tol(R: dict, path: Path) -> None:
     if tols:
         lo, hi = min(tols), max(tols)
         ax.plot([lo, hi], [lo, hi], color="0.4", lw=0.8, ls="--", label="err = tol")
+    _finish_loglog(fig, ax, R, path, "tol", "max relative error on tau in [1, 20]",
+                   "error against tolerance, eps1 = 800 stick-slip scene")
+
+
+def _finish_loglog(fig, ax, R, path, xlabel, ylabel, title) -> None:
+    """The reference's resolution as a line, log axes, labels, legend; save and close."""
+    from ...analysis.plotting import plt
     floor = R["reference"]["cross"]["err"]
     if floor and floor > 0:
         ax.axhline(floor, color="0.3", lw=0.8, ls=":", label="reference vs reference_mol")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("tol")
-    ax.set_ylabel("max relative error on tau in [1, 20]")
-    ax.set_title("error against tolerance, eps1 = 800 stick-slip scene")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -71,7 +78,6 @@ def plot_err_vs_tol(R: dict, path: Path) -> None:
 def plot_work_precision(R: dict, path: Path) -> None:
     from ...analysis.plotting import plt
     fig, ax = plt.subplots(figsize=(9, 6.5))
-    floor = R["reference"]["cross"]["err"]
     for fam in dict.fromkeys(r["family"] for r in R["rows"]):
         fr = [r for r in _family(R, fam) if math.isfinite(r.get("err", math.inf))]
         if not fr or fam.startswith(COARSE):  # fewer outputs: not the same work
@@ -84,18 +90,9 @@ def plot_work_precision(R: dict, path: Path) -> None:
                 ax.annotate(fmt(r["value"], 2), (r["cpu"], max(r["err"], 1e-16)), fontsize=6,
                             xytext=(3, 3), textcoords="offset points", color=c)
     ax.axhline(1e-6, color="0.5", lw=0.8, ls="--")
-    if floor and floor > 0:
-        ax.axhline(floor, color="0.3", lw=0.8, ls=":", label="reference vs reference_mol")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("CPU time [s] (median)")
-    ax.set_ylabel("max relative error of zdot, p, theta(1) on tau in [1, 20]")
-    ax.set_title("work-precision, eps1 = 800 stick-slip scene")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish_loglog(fig, ax, R, path, "CPU time [s] (median)",
+                   "max relative error of zdot, p, theta(1) on tau in [1, 20]",
+                   "work-precision, eps1 = 800 stick-slip scene")
 
 
 def plot_scaling(R: dict, path: Path) -> None:
