@@ -1,5 +1,6 @@
-"""Two builds of the C stepper side by side in one process: the paper scene and the light plates
-(tau 0..20 in steps of 0.05, as in the bench), round by round, each case on each build in turn.
+"""Two builds of the C stepper side by side in one process: the bench's light-plate cases at tol
+1e-6 and the paper scene also at tol 1e-3 and 1e-10 (tau 0..20 in steps of 0.05, lightplates.py),
+round by round, each case on each build in turn.
 Prints steps, events and median CPU per case and build, the CPU ratio and the largest difference
 of the outputs (0: the same bits).
 
@@ -12,26 +13,20 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import numpy as np
 
 from ...model.parameters import Parameters
-from ...model.si import PlateSI
 from ...solver import cstepper
-from ...solver.options import SolverOptions
-from ...solver.stepper import FrogSlider
 from .common import pin_blas_threads
+from .lightplates import cases as light_plate_cases, run_case
 
 
 def cases() -> list[tuple]:
-    plate = PlateSI()
+    """(name, parameters, h_F, h_T, tol)"""
     paper = Parameters(eps1=800.0)
-    out = [(f"paper, tol {tol:g}", paper, 1.0, 1.0, tol) for tol in (1e-3, 1e-6, 1e-10)]
-    out.append(("SI default plate", plate.parameters(), plate.h_F(9.31e4),
-                plate.h_T(plate.T_ref + 5.0), 1e-6))
-    out += [(f"eps1 = {e:.0e}", Parameters(eps1=e), 1.0, 1.0, 1e-6) for e in (1e8, 1e10, 1e12)]
-    return out
+    out = [(f"paper, tol {tol:g}", paper, 1.0, 1.0, tol) for tol in (1e-3, 1e-10)]
+    return out + [(name, p, h_F, h_T, 1e-6) for name, p, h_F, h_T in light_plate_cases()]
 
 
 def compare(paths, rounds: int = 7) -> list[dict]:
@@ -43,13 +38,7 @@ def compare(paths, rounds: int = 7) -> list[dict]:
             for b, lib in enumerate(libs):
                 cstepper._lib = lib  # FrogSlider() loads the stepper through cstepper.load()
                 for name, params, h_F, h_T, tol in cases():
-                    s = FrogSlider(params, options=SolverOptions(tol=tol))
-                    c0 = time.process_time()
-                    out = s.advance_batch([0.05] * 400, h_F, h_T, record=True)
-                    cpu = time.process_time() - c0
-                    st = s.stats()
-                    runs.setdefault((b, name), []).append((cpu, st["n_steps"], st["n_events"],
-                                                           out))
+                    runs.setdefault((b, name), []).append(run_case(params, h_F, h_T, tol))
     finally:
         cstepper._lib = saved
     rows = []
@@ -76,10 +65,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pin_blas_threads(1)
     rows = compare([args.old, args.new], args.rounds)
-    print(f"{'case':<20} {'steps/events old':>17} {'new':>11} {'CPU ms old':>11} {'new':>8} "
+    print(f"{'case':<27} {'steps/events old':>17} {'new':>11} {'CPU ms old':>11} {'new':>8} "
           f"{'new/old':>8} {'maxdiff':>9}")
     for r in rows:
-        print(f"{r['case']:<20} {r['steps0']:>10}/{r['events0']:<6} {r['steps1']:>6}/"
+        print(f"{r['case']:<27} {r['steps0']:>10}/{r['events0']:<6} {r['steps1']:>6}/"
               f"{r['events1']:<4} {1e3 * r['cpu0']:>11.2f} {1e3 * r['cpu1']:>8.2f} "
               f"{r['ratio']:>8.2f} {r['maxdiff']:>9.1e}")
     return 0

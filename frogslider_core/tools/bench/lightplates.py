@@ -13,31 +13,38 @@ from ...solver.options import SolverOptions
 from ...solver.stepper import FrogSlider
 
 
-def _run(params, h_F, h_T, tol):
+def run_case(params, h_F, h_T, tol):
+    """tau 0..20 in steps of 0.05 on a fresh core: (CPU s, internal steps, events, outputs)."""
     s = FrogSlider(params, options=SolverOptions(tol=tol))
     c0 = time.process_time()
-    s.advance_batch([0.05] * 400, h_F, h_T, record=True)
+    out = s.advance_batch([0.05] * 400, h_F, h_T, record=True)
     cpu = time.process_time() - c0
     st = s.stats()
-    return cpu, st["n_steps"], st["n_events"]
+    return cpu, st["n_steps"], st["n_events"], out
+
+
+def cases() -> list[tuple]:
+    """(name, parameters, h_F, h_T): the paper scene, eps1 = 1e8 ... 1e12, the SI default plate."""
+    from ...model.parameters import Parameters
+    plate = PlateSI()
+    out = [("paper eps1 = 800", Parameters(eps1=800.0), 1.0, 1.0)]
+    out += [(f"eps1 = {e:.0e}", Parameters(eps1=e), 1.0, 1.0)
+            for e in (1e8, 1e9, 1e10, 1e11, 1e12)]
+    out.append(("SI default plate (1.57 kg)", plate.parameters(), plate.h_F(9.31e4),
+                plate.h_T(plate.T_ref + 5.0)))
+    return out
 
 
 def light_plates(tol: float, repeats: int = 5) -> list[dict]:
-    from ...model.parameters import Parameters
-    plate = PlateSI()
-    cases = [("paper eps1 = 800", Parameters(eps1=800.0), 1.0, 1.0)]
-    cases += [(f"eps1 = {e:.0e}", Parameters(eps1=e), 1.0, 1.0)
-              for e in (1e8, 1e9, 1e10, 1e11, 1e12)]
-    cases.append(("SI default plate (1.57 kg)", plate.parameters(), plate.h_F(9.31e4),
-                  plate.h_T(plate.T_ref + 5.0)))
+    cases_ = cases()
     # interleaved: every round runs each case once, so a change of the machine's load between
     # cases hits them alike; the ratio to the paper scene is taken within each round
-    runs = [[] for _ in cases]
+    runs = [[] for _ in cases_]
     for _ in range(repeats):
-        for k, (name, params, h_F, h_T) in enumerate(cases):
-            runs[k].append(_run(params, h_F, h_T, tol))
+        for k, (name, params, h_F, h_T) in enumerate(cases_):
+            runs[k].append(run_case(params, h_F, h_T, tol))
     rows = []
-    for (name, params, _, _), rr in zip(cases, runs):
+    for (name, params, _, _), rr in zip(cases_, runs):
         ratios = sorted(r[0] / b[0] for r, b in zip(rr, runs[0]))
         rows.append({"case": name, "eps1": params.eps1, "cpu": statistics.median(r[0] for r in rr),
                      "steps": rr[0][1], "events": rr[0][2], "ratio": statistics.median(ratios),

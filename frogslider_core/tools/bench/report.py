@@ -36,6 +36,12 @@ def target_lines(R) -> list[str]:
     return out
 
 
+def _slope_window(rows: list[dict]) -> list[dict]:
+    """The runs with tol in 1e-4 .. 1e-10 and a finite error: issue 18's err~tol window."""
+    return [r for r in rows if 1e-10 * (1 - 1e-9) <= r["value"] <= 1e-4 * (1 + 1e-9)
+            and math.isfinite(r.get("err", math.inf))]
+
+
 def analyse(R: dict, cfg: Config) -> None:
     rows = R["rows"]
     orders = []
@@ -209,8 +215,7 @@ def analyse(R: dict, cfg: Config) -> None:
                            f"outputs)", ok=None if ratio is None else ratio >= 50.0, ratio=ratio,
                       detail="the cheapest run of each family that reaches the level (table "
                              "'Equal accuracy')" if ratio is not None else "level not reached"))
-    prop = [r for r in core_rows if 1e-10 * (1 - 1e-9) <= r["value"] <= 1e-4 * (1 + 1e-9)
-            and math.isfinite(r.get("err", math.inf))]
+    prop = _slope_window(core_rows)
     if len(prop) >= 2:
         k = slope([r["value"] for r in prop], [r["err"] for r in prop])
         worst = max(prop, key=lambda r: r["err"] / r["value"])
@@ -282,10 +287,8 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
                   ""]
     coarse = [o for o in R["orders"] if o["family"].startswith(COARSE)]
     core_o = [o for o in R["orders"] if o["family"] == "core"]
-    window = lambda fam: [r for r in _family(R, fam) if 1e-10 * (1 - 1e-9) <= r["value"]
-                          <= 1e-4 * (1 + 1e-9) and math.isfinite(r.get("err", math.inf))]
     if coarse and core_o:
-        cw, kw = window(coarse[0]["family"]), window("core")
+        cw, kw = _slope_window(_family(R, coarse[0]["family"])), _slope_window(_family(R, "core"))
         in_window = (f"Over tol 1e-4..1e-10 (the target's window): slope "
                      f"{fmt(slope([r['value'] for r in cw], [r['err'] for r in cw]), 3)}, largest "
                      f"err/tol {max(r['err'] / r['value'] for r in cw):.2g}; with outputs every "
