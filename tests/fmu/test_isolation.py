@@ -75,7 +75,9 @@ print({result!r} + json.dumps({{"rss": rss_at, "paths": paths[:5], "n_path_chang
       "inst_free_p90": sorted(times)[int(0.9 * len(times))] if times else None}}))
 """
 
-CYCLES, WARMUP, TIMED = 300, 50, 200
+# the growth is taken over cycles 300..1000: from 50 to 300 the allocator's arenas still grow in
+# steps, and the same build measured 1.6 or 2.2 KB/cycle there from run to run (1.62-1.64 after 300)
+CYCLES, WARMUP, TIMED = 1000, 300, 200
 # the sanitized build (docs/sanitizers.md) holds freed memory in ASan's quarantine, pads every
 # block with redzones and runs 2-3 times slower: resident memory and times mean nothing there
 NOT_UNDER_SANITIZERS = pytest.mark.skipif(
@@ -100,7 +102,7 @@ def cycles(fmu_path, tmp_path_factory):
 
 
 @NOT_UNDER_SANITIZERS
-def test_no_memory_growth_over_300_cycles(cycles):
+def test_no_memory_growth_over_1000_cycles(cycles):
     """<= 2 KB of resident memory per instantiate .. freeInstance cycle (what is left is
     pythonfmu 0.7's own: the strings and lists its class lookup never releases). Found at
     ~22 KB/cycle: the entry module defined a class at every instantiation, and the instance's
@@ -108,7 +110,7 @@ def test_no_memory_growth_over_300_cycles(cycles):
     assert cycles["growth_per_cycle"] <= 2048, cycles
 
 
-def test_sys_path_unchanged_over_300_cycles(cycles):
+def test_sys_path_unchanged_over_1000_cycles(cycles):
     assert cycles["n_path_changes"] == 0, cycles["paths"]
 
 

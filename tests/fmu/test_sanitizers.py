@@ -19,7 +19,9 @@ import pytest
 
 from frogslider_core.solver import cstepper
 from frogslider_core.tools import doctor, sanitizers
-from test_isolation import CYCLES, CYCLES_CODE, RESULT, WARMUP
+from test_isolation import CYCLES_CODE, RESULT
+
+CYCLES, WARMUP = 300, 50  # test_isolation's cycle: the leaks' stacks, not the memory
 
 FAULTS = Path(__file__).resolve().parent / "native" / "sanitizer_faults.c"
 TIER_ONLY = pytest.mark.skipif(not sanitizers.enabled(), reason="the sanitized build only "
@@ -80,7 +82,7 @@ def test_the_tier_runs_sanitized_code(fmu_path, tmp_path):
 
 @TIER_ONLY
 def test_no_leak_in_the_projects_c_over_300_instantiate_free_cycles(fmu_path, tmp_path):
-    """LeakSanitizer at the exit of a Python host after test_isolation's 300 cycles (instantiate
+    """LeakSanitizer at the exit of a Python host after 300 of test_isolation's cycles (instantiate
     .. doStep .. free): no leak whose stack passes through the project's C (the shim, the
     stepper), and none that grows with the cycles (a per-cycle leak shows as one stack with
     >= 300 objects). What lsan.supp holds back is pythonfmu's constructor (~650 B per
