@@ -140,6 +140,7 @@ class Slave(Fmi2Slave):
     # a step. Otherwise they are computed when read (the hot path), and the core never commits
     # a state that is not finite.
     OUTPUTS_MAY_OVERFLOW: bool = False
+    _broken = None            # why the instance cannot work (never_raise sets it), or None
     author = "FrogSlider developers"
     license = "MIT"
     copyright = "Copyright (c) 2026 FrogSlider developers"
@@ -219,7 +220,10 @@ class Slave(Fmi2Slave):
         super().log(msg, status, category)
 
     def _get_log_queue(self):
-        return self.__dict__.setdefault("log_queue", [])
+        try:  # after every call (pythonfmu): the cheap path, and a queue even before __init__ ran
+            return self.log_queue
+        except AttributeError:
+            return self.__dict__.setdefault("log_queue", [])
 
     @staticmethod
     def rejected_state(reason: str) -> "RejectedState":
@@ -373,21 +377,17 @@ class Slave(Fmi2Slave):
         step changes. Always True: after fail() the shim returns fmi2Error (False would mean
         fmi2Discard)."""
         try:
-            broken = self.__dict__.get("_broken")
-            if broken:
-                raise RuntimeError(broken)
+            if self._broken:
+                raise RuntimeError(self._broken)
             core = self._core
             if core is None:
                 self.fail("fmi2DoStep called before initialization")
                 return True
-            if not (math.isfinite(step_size) and step_size >= 0.0):
+            if not 0.0 <= step_size < math.inf:  # NaN fails both
                 self.fail(f"communicationStepSize must be finite and >= 0, got {step_size!r}")
                 return True
-            # the communication point itself is the shim's to check (the last successful time)
-            error = self.check_inputs(self.values)
-            if error:
-                self.fail(f"fmi2DoStep: {error}")
-                return True
+            # the communication point itself is the shim's to check (the last successful time);
+            # the inputs were checked when they were set (setReal, setFMUstate)
             token = core.checkpoint()
             try:  # the core keeps its state on any error, and never commits a non-finite one
                 self._cache = None

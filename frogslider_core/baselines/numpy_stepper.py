@@ -234,12 +234,11 @@ class NumpyFrogSlider(FrogSlider):
 
     def _commit(self, s: dict) -> None:
         ti = s["trusted_inputs"]
-        self._st = FsState(t=s["t"], z=s["z"], u=s["u"], direction=s["direction"],
+        self._hold(FsState(t=s["t"], z=s["z"], u=s["u"], direction=s["direction"],
                            stuck=int(s["stuck"]), h_next=s["h_next"], trusted=int(ti is not None),
                            trusted_hF=ti[0] if ti else 0.0, trusted_hT=ti[1] if ti else 0.0,
                            n_steps=s["n_steps"], n_events=s["n_events"], h_F=s["h_F"],
-                           h_T=s["h_T"])
-        self._a = s["a"]
+                           h_T=s["h_T"]), s["a"])
 
     def outputs(self, h_F: float | None = None, which=OUTPUTS) -> dict:
         s, P, m = self._dict(), self.params, self.modes
@@ -294,7 +293,7 @@ class NumpyFrogSlider(FrogSlider):
                 try:
                     out = self.outputs(h_F=float(rec_hF[i]))
                 except SolverError:
-                    self._st, self._a = keep
+                    self._hold(*keep)
                     raise
                 rows[row] = [float(out[k]) for k in OUTPUTS]
                 row += 1

@@ -33,6 +33,9 @@ H_MAX = 2.0          # largest slip step (tau)
 LTOL_FACTOR = 0.1    # the step-doubling estimate is held to tol * LTOL_FACTOR
 _ROW = len(OUTPUTS) * 8  # bytes per recorded row
 _PU8 = ctypes.POINTER(ctypes.c_ubyte)
+_ST_BYTES = ctypes.sizeof(FsState)
+_ST_DOUBLES = _ST_BYTES // 8  # the scalar state in front of the amplitudes, in one buffer
+assert _ST_BYTES % 8 == 0
 
 
 class SolverError(RuntimeError):
@@ -136,8 +139,16 @@ class FrogSlider:
     def reset(self) -> None:
         if self.modes.n_modes != self._base_modes:
             self._set_modes(self._base_modes)
-        self._st = state.initial(self.params.z0)
-        self._a = np.zeros(self.modes.n_states)
+        self._hold(state.initial(self.params.z0), np.zeros(self.modes.n_states))
+
+    def _hold(self, st: FsState, a: np.ndarray) -> None:
+        """Make copies of (st, a) the state, in one buffer: the scalar state (the C struct)
+        in front of the amplitudes, so that a checkpoint is one copy. Every change of the
+        state's objects goes through here (the C stepper writes into them in place)."""
+        buf = np.empty(_ST_DOUBLES + a.size)
+        ctypes.memmove(buf.ctypes.data, ctypes.addressof(st), _ST_BYTES)
+        buf[_ST_DOUBLES:] = a
+        self._buf, self._st, self._a = buf, FsState.from_buffer(buf), buf[_ST_DOUBLES:]
 
     @property
     def time(self) -> float:
@@ -168,21 +179,22 @@ class FrogSlider:
                              f"(a state taken at another tolerance or output set)")
         if m is not self.modes:
             self._set_modes(n)
-        self._st, self._a = st, a
+        self._hold(st, a)
 
     def checkpoint(self):
-        """The state now, cheaply (no JSON, unlike ``get_state``; raw bytes, the cheapest copy
-        Python makes of the C state and the amplitudes: an FMU takes one every doStep): a token
-        for ``rollback``."""
-        return bytes(self._st), self._a.tobytes(), self.modes.n_modes
+        """The state now, cheaply (no JSON, unlike ``get_state``; the raw bytes of the one
+        buffer that holds the C state and the amplitudes, ``_hold``: an FMU takes one every
+        doStep): a token for ``rollback``."""
+        return self._buf.tobytes(), self.modes
 
     def rollback(self, token) -> None:
-        """Back to a ``checkpoint`` of this solver, its mode count too (e.g. a step whose
-        outputs the caller cannot represent)."""
-        st, a, n_modes = token
-        if n_modes != self.modes.n_modes:
-            self._set_modes(n_modes)
-        self._st, self._a = FsState.from_buffer_copy(st), np.frombuffer(a).copy()
+        """Back to a ``checkpoint`` of this solver, its modes too (e.g. a step whose outputs the
+        caller cannot represent)."""
+        data, modes = token
+        if modes is not self.modes:
+            self._set_modes(modes.n_modes)
+        buf = np.frombuffer(data).copy()
+        self._buf, self._st, self._a = buf, FsState.from_buffer(buf), buf[_ST_DOUBLES:]
 
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""
@@ -192,7 +204,7 @@ class FrogSlider:
         new._claw, new._claw_keep = c_law(self.law, new._law_errors)
         new._buffers()
         new._set_modes(self.modes.n_modes)
-        new._st, new._a = state.copy(self._st), self._a.copy()
+        new._hold(self._st, self._a)
         return new
 
     def _set_modes(self, n: int) -> None:
@@ -253,9 +265,9 @@ class FrogSlider:
         p = self._pressure(self._a, gain, h_T) if self.modes.tail_p * gain < 0.5 else 0.0
         g = P.Bi * h_T + gain * p
         self._set_modes(n)
-        self._a = np.concatenate([self._a[:M], self.modes.c[M:] * g / self.modes.lam[M:]])
-        st.trusted = 0
-        st.h_next = min(st.h_next, 1e-3)
+        self._hold(st, np.concatenate([self._a[:M], self.modes.c[M:] * g / self.modes.lam[M:]]))
+        self._st.trusted = 0
+        self._st.h_next = min(st.h_next, 1e-3)
         return True
 
     # --------------------------------------------------------------- outputs
@@ -357,7 +369,7 @@ class FrogSlider:
                 st_start, a_start, n_modes = start
                 if n_modes != self.modes.n_modes:
                     self._set_modes(n_modes)
-                self._st, self._a = st_start, a_start
+                self._hold(st_start, a_start)
             msg = self._message(rep)
             if self._law_errors:
                 e = self._law_errors.pop()

@@ -97,7 +97,7 @@ class Cases(Harness):
         case("getReal/SystemExit", o, "outputs", raiser(SystemExit(2)),
              lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals),
              lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals))
-        case("doStep/KeyboardInterrupt", o, "check_inputs", raiser(KeyboardInterrupt()),
+        case("doStep/KeyboardInterrupt", o._core, "checkpoint", raiser(KeyboardInterrupt()),
              lambda: d.fmi2DoStep(c, 0.15, 0.05, 1), lambda: d.fmi2DoStep(c, 0.15, 0.05, 1),
              kind="doStep")
         case("doStep/KeyboardInterrupt in the core", o, "advance", raiser(KeyboardInterrupt()),
