@@ -152,6 +152,7 @@ class Cache:
         self.ptr = self._lib.fs_cache_new(K, M, C)
         if not self.ptr:
             raise MemoryError(f"fs_cache_new({K}, {M}, {C}) failed")
+        self.vptr = c_void_p(self.ptr)  # the argument of run_intervals_raw
 
     def clear(self) -> None:
         self._lib.fs_cache_clear(self.ptr)
@@ -202,6 +203,14 @@ def _open(path: Path):
     return lib
 
 
+def unconverted(fn, restype):
+    """``fn`` without its argtypes: a call converts nothing, each argument must already be a
+    ctypes object of its parameter's type (byref(), a POINTER or c_void_p instance, c_int64...).
+    ctypes' conversions cost ~0.1 us an argument: fs_run_intervals has 15, and an FMU calls it
+    every doStep (stepper.FrogSlider._run and .outputs are the callers)."""
+    return ctypes.CFUNCTYPE(restype)(ctypes.cast(fn, c_void_p).value)
+
+
 def _prototypes(lib) -> None:
     lib.fs_api_version.argtypes = []
     lib.fs_api_version.restype = c_int
@@ -215,9 +224,11 @@ def _prototypes(lib) -> None:
         POINTER(FsModel), c_void_p, POINTER(FsState), _PD, c_int64, _PD, _PD, _PD,
         POINTER(c_ubyte), _PD, _PD, POINTER(FsResume), POINTER(FsState), _PD, POINTER(FsReport)]
     lib.fs_run_intervals.restype = c_int64
+    lib.run_intervals_raw = unconverted(lib.fs_run_intervals, c_int64)
     lib.fs_outputs.argtypes = [POINTER(FsModel), POINTER(FsState), _PD, c_double, _PD,
                                POINTER(FsReport)]
     lib.fs_outputs.restype = c_int
+    lib.outputs_raw = unconverted(lib.fs_outputs, c_int)
     lib.fs_law_value.argtypes = [POINTER(FsLaw), c_double, _PD, _PD]
     lib.fs_law_value.restype = c_int
 

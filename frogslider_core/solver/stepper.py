@@ -118,12 +118,13 @@ class FrogSlider:
     def _buffers(self) -> None:
         """Per-instance buffers of the C calls and their pointers (a doStep's hot path)."""
         self._row = np.empty(len(OUTPUTS))
+        self._no_rows = self._row[:0].reshape(0, len(OUTPUTS))
         self._rep = FsReport()
         self._one = [np.zeros(1) for _ in range(4)] + [np.zeros(1, np.uint8)]
         self._p_one = [dptr(x) for x in self._one[:4]] + [_at(self._one[4], 0, _PU8)]
         self._p_row, self._p_rep = dptr(self._row), ctypes.byref(self._rep)
         self._st0, self._a0 = FsState(), np.empty(0)  # the start of an interval that bails
-        self._p_st0 = ctypes.byref(self._st0)
+        self._p_st0, self._p_a0 = ctypes.byref(self._st0), dptr(self._a0)
         self._pkey = None
 
     def _ptrs(self):
@@ -280,9 +281,13 @@ class FrogSlider:
         """
         h_F = self._st.h_F if h_F is None else check_finite("h_F", h_F)
         model, st, a = self._ptrs()
-        if self._lib.fs_outputs(model, st, a, h_F, self._p_row, self._p_rep):
+        if self._lib.outputs_raw(model, st, a, ctypes.c_double(h_F), self._p_row, self._p_rep):
             raise SolverError(self._message(self._rep))
         row = self._row.tolist()
+        if which is OUTPUTS or which == OUTPUTS:  # all of them (an FMU's every step): 1 us less
+            out = dict(zip(OUTPUTS, row))
+            out["stuck"] = bool(out["stuck"])
+            return out
         return {w: bool(row[i]) if w == "stuck" else row[i]
                 for i, w in enumerate(OUTPUTS) if w in which}
 
@@ -296,8 +301,7 @@ class FrogSlider:
             return
         one = self._one
         one[0][0], one[1][0], one[2][0] = dt, h_F, h_T
-        self._run(*one[:3], one[4], one[3], self._row[:0].reshape(0, len(OUTPUTS)),
-                  ptrs=self._p_one)
+        self._run(*one[:3], one[4], one[3], self._no_rows, ptrs=self._p_one)
 
     def advance_batch(self, dt, h_F, h_T, record=None, h_F_out=None, which=OUTPUTS) -> dict:
         """``advance(dt[i], h_F[i], h_T[i])`` for i = 0, 1, ...; after each interval with
@@ -339,20 +343,23 @@ class FrogSlider:
         start = None  # (state, amplitudes, modes) at the start of an interval being resumed
         rep = self._rep
         while True:
-            if self._a0.size != self.modes.n_states:
+            if self._a0.size != self.modes.n_states:  # its pointer made once (dptr: ~3 us)
                 self._a0 = np.empty(self.modes.n_states)
+                self._p_a0 = dptr(self._a0)
             st0, a0 = self._st0, self._a0
             if ptrs is None or i:
                 ptrs = (_at(dts, i), _at(hFs, i), _at(hTs, i), _at(rec_hF, i),
                         _at(record, i, _PU8))
             p_dt, p_hF, p_hT, p_rhF, p_rec = ptrs
             model, st, a = self._ptrs()
-            done = self._lib.fs_run_intervals(
-                model, self._cache.ptr, st, a, n - i, p_dt, p_hF, p_hT, p_rec, p_rhF,
+            # unconverted (cstepper.unconverted): every argument a ctypes object of its type
+            done = self._lib.run_intervals_raw(
+                model, self._cache.vptr, st, a, ctypes.c_int64(n - i), p_dt, p_hF, p_hT, p_rec,
+                p_rhF,
                 ctypes.cast(rows.ctypes.data + row * _ROW, cstepper._PD) if row else
                 (self._p_row if not rows.size else dptr(rows)),
                 ctypes.byref(resume) if resume is not None else None, self._p_st0,
-                dptr(a0), self._p_rep)
+                self._p_a0, self._p_rep)
             i += done
             row += rep.rows
             if done > 0:
