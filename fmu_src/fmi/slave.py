@@ -163,6 +163,11 @@ class Slave(Fmi2Slave):
                 initial=_INITIAL.get(v.initial), description=v.description,
                 getter=self._getter(v), setter=None if v.causality == "output" else
                 (lambda x, _n=v.name: None)))  # writes go through set_real (all or nothing)
+        # the typed calls' tables (a master's every step): value reference -> declaration,
+        # per variable type
+        self._by_vr = {"Real": {}, "Boolean": {}, "Integer": {}, "String": {}}
+        for vr, var in self.vars.items():
+            self._by_vr[type(var).__name__][vr] = self._by_name[var.name]
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -293,14 +298,21 @@ class Slave(Fmi2Slave):
         return self._get("GetString", "String", vrs, "")
 
     def _get(self, call, kind, vrs, default):
-        out = []
+        table, values = self._by_vr[kind], self.values
+        out, now = [], None
         for vr in vrs:
-            var = self.vars.get(vr)
-            if var is None or type(var).__name__ != kind:
+            decl = table.get(vr)
+            if decl is None:
+                var = self.vars.get(vr)
                 self.fail(f"fmi2{call}: value reference {vr} is "
                           + (f"{var.name}, a {type(var).__name__}" if var else "unknown"))
                 return [default] * len(vrs)
-            out.append(var.getter())
+            if decl.causality != "output":
+                out.append(values[decl.name])
+                continue
+            if now is None:  # the outputs once per call (one error logged if they fail)
+                now = self._outputs_now() or False
+            out.append(now[decl.name] if now else default)  # never NaN: the call errs
         return out
 
     def _outputs_now(self):
@@ -325,11 +337,11 @@ class Slave(Fmi2Slave):
     def _set(self, call, kind, vrs, values):
         """All or nothing: every value checked (type, finiteness, range, when it may be set),
         then the parameters as a whole, and only then applied."""
-        staged = dict(self.values)
+        staged, table, parameters = dict(self.values), self._by_vr[kind], False
         for vr, x in zip(vrs, values):
-            var = self.vars.get(vr)
-            decl = self._by_name.get(var.name) if var is not None else None
-            if var is None or type(var).__name__ != kind:
+            decl = table.get(vr)
+            if decl is None:
+                var = self.vars.get(vr)
                 return self.fail(f"fmi2{call}: value reference {vr} is "
                                  + (f"{var.name}, a {type(var).__name__}" if var else "unknown"))
             if decl.causality == "output":
@@ -342,7 +354,8 @@ class Slave(Fmi2Slave):
             if error:
                 return self.fail(f"fmi2{call}: {error}")
             staged[decl.name] = x
-        if any(self._by_name[self.vars[vr].name].causality == "parameter" for vr in vrs):
+            parameters = parameters or decl.causality == "parameter"
+        if parameters:
             error = self.check_parameters(staged)
             if error:
                 return self.fail(f"fmi2{call}: {error}")
