@@ -190,6 +190,8 @@ class Slave(Fmi2Slave):
         raise NotImplementedError
 
     def check_inputs(self, values: dict) -> str | None:
+        """An error message for input values a model refuses (None: fine). Applied when values
+        are set (setReal, setFMUstate), not again at doStep: start values must pass it."""
         return None
 
     def make_core(self, values: dict):

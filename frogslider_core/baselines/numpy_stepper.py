@@ -276,14 +276,15 @@ class NumpyFrogSlider(FrogSlider):
         row = 0
         for i in range(dts.size):
             s = self._dict()
-            saved = self.modes.n_modes
+            saved, start = self.modes.n_modes, (self._st, self._a)
             try:
                 if dts[i] > 0.0:
                     self._run_interval(s, float(dts[i]), float(hFs[i]), float(hTs[i]))
                     s["h_F"], s["h_T"] = float(hFs[i]), float(hTs[i])
             except (SolverError, ValueError) as e:
-                if self.modes.n_modes != saved:  # a refinement inside a failed interval is undone
-                    self._set_modes(saved)
+                if self.modes.n_modes != saved:  # a refinement inside a failed interval is undone,
+                    self._set_modes(saved)      # and the state it committed (as csrc does)
+                    self._hold(*start)
                 if batch:
                     raise type(e)(f"interval {i} (tau = {self.time!r}): {e}") from e
                 raise

@@ -129,11 +129,11 @@ class FrogSlider:
 
     def _ptrs(self):
         """byref/pointers of the model, the state and the amplitudes, rebuilt when one of them is
-        replaced (the cached pointers keep the objects alive, so their ids stay unique)."""
-        key = (id(self._model), id(self._st), id(self._a))
-        if self._pkey != key:
+        replaced (the key holds the objects themselves: alive while their pointers are used)."""
+        k = self._pkey
+        if k is None or k[0] is not self._model or k[1] is not self._st or k[2] is not self._a:
             self._p = (ctypes.byref(self._model.c), ctypes.byref(self._st), dptr(self._a))
-            self._pkey = key
+            self._pkey = (self._model, self._st, self._a)
         return self._p
 
     # ----------------------------------------------------------------- state
@@ -284,7 +284,7 @@ class FrogSlider:
         if self._lib.outputs_raw(model, st, a, ctypes.c_double(h_F), self._p_row, self._p_rep):
             raise SolverError(self._message(self._rep))
         row = self._row.tolist()
-        if which is OUTPUTS or which == OUTPUTS:  # all of them (an FMU's every step): 1 us less
+        if which is OUTPUTS or (type(which) is tuple and which == OUTPUTS):  # all (1 us less)
             out = dict(zip(OUTPUTS, row))
             out["stuck"] = bool(out["stuck"])
             return out

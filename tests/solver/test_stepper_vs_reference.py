@@ -239,3 +239,24 @@ def test_nothing_is_compiled_at_run_time_and_a_missing_library_is_one_line(tmp_p
     assert r.returncode != 0
     last = r.stderr.strip().splitlines()[-1]
     assert last.startswith("ImportError: frogslider C stepper not built") and "pip install" in last
+
+
+@pytest.mark.parametrize("path", sorted(PATHS))
+def test_an_interval_that_refines_and_then_fails_keeps_the_state(path):
+    """The flash of the test above with p_max below its peak: the interval refines the modes,
+    then runs away. SolverError, and the state and mode count as before the call (the numpy
+    reference once kept the refined mid-interval state under the restored mode count)."""
+    kw = dict(eps1=1e5, gamma=132.0, f_v=0.1, options={"outputs": ("zdot", "p"), "p_max": 1e4})
+    s = PATHS[path](**kw)
+    n0 = s.modes.n_modes
+    for k in range(40):
+        before, modes = s.get_state(), s.modes.n_modes
+        try:
+            s.advance(0.05, 1.0, -1.0 if k < 20 else 1.0)
+        except SolverError as e:
+            assert "p_max" in str(e)
+            break
+    else:
+        pytest.fail("no runaway")
+    assert s.get_state() == before and s.modes.n_modes == modes == n0
+    assert s._a.size == s.modes.n_states
