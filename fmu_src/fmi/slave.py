@@ -273,9 +273,11 @@ class Slave(Fmi2Slave):
         return self._cache[1]
 
     def _getter(self, v: fv.Var):
-        # through a weak reference: no reference cycle instance -> vars -> getter -> instance,
-        # so fmi2FreeInstance frees the instance (and the core's C memory) at once, not at the
-        # next cyclic garbage collection
+        # pythonfmu's per-variable getter: its own get_* and FMU state call it, and this class
+        # replaces both (``_get`` reads ``_by_vr``); given, so that pythonfmu does not install
+        # its default, a closure over the instance. Through a weak reference: no reference
+        # cycle instance -> vars -> getter -> instance, so fmi2FreeInstance frees the instance
+        # (and the core's C memory) at once, not at the next cyclic garbage collection
         ref, name = weakref.ref(self), v.name
         if v.causality == "output":
             default = False if v.type == "Boolean" else 0.0

@@ -52,18 +52,24 @@ class ExpRadau:
         self._cache_size = cache_size
         self.n_solves = 0
 
+    def flux_weights(self, x: np.ndarray, h: float):
+        """z = -lam x h and W[j, i, m] = h sum_k L[i, k] k! x_j^(k+1) phi_{k+1}(z[j, m]): the
+        modes' response at the fractions x of a step of length h to the flux polynomial's
+        node values, a(x_j h) = exp(z_j) a0 + c W_j . G (at the nodes x = c: the step itself)."""
+        K = self.K
+        z = -np.outer(x * h, self.modes.lam)            # (len(x), M)
+        phis = phi_functions(z, order=K)                 # phi_1..phi_K, each (len(x), M)
+        P = np.stack(phis, axis=1)                       # (len(x), K_orders, M)
+        scale = (self._fact[None, :] * x[:, None] ** np.arange(1, K + 1)[None, :])
+        return z, h * np.einsum("ik,jk,jkm->jim", self.L, scale, P)
+
     def coefficients(self, h: float) -> StepCoefficients:
         co = self._cache.get(h)
         if co is not None:
             self._cache.move_to_end(h)
             return co
-        m, K, c = self.modes, self.K, self.c
-        z = -np.outer(c * h, m.lam)                     # (K, M)
-        phis = phi_functions(z, order=K)                 # phi_1..phi_K, each (K, M)
-        # W[j, i, m] = h sum_k L[i, k] k! c_j^(k+1) phi_{k+1}(-lam c_j h)
-        P = np.stack(phis, axis=1)                       # (K_nodes, K_orders, M)
-        scale = (self._fact[None, :] * c[:, None] ** np.arange(1, K + 1)[None, :])  # (K, K)
-        W = h * np.einsum("ik,jk,jkm->jim", self.L, scale, P)
+        m, K = self.modes, self.K
+        z, W = self.flux_weights(self.c, h)
         E_nodes = np.exp(z)
         B = np.einsum("m,jim->ji", m.w_p * m.c, W) + m.tail_p * np.eye(K)
         co = StepCoefficients(E_nodes, m.w_p * E_nodes, B, (m.c[None, :] * W[-1]).T,

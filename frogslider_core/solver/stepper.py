@@ -149,6 +149,10 @@ class FrogSlider:
         buf = np.empty(_ST_DOUBLES + a.size)
         ctypes.memmove(buf.ctypes.data, ctypes.addressof(st), _ST_BYTES)
         buf[_ST_DOUBLES:] = a
+        self._adopt(buf)
+
+    def _adopt(self, buf: np.ndarray) -> None:
+        """``buf`` (laid out by ``_hold``) becomes the state: _st and _a are views of it."""
         self._buf, self._st, self._a = buf, FsState.from_buffer(buf), buf[_ST_DOUBLES:]
 
     @property
@@ -194,8 +198,7 @@ class FrogSlider:
         data, modes = token
         if modes is not self.modes:
             self._set_modes(modes.n_modes)
-        buf = np.frombuffer(data).copy()
-        self._buf, self._st, self._a = buf, FsState.from_buffer(buf), buf[_ST_DOUBLES:]
+        self._adopt(np.frombuffer(data).copy())
 
     def copy(self) -> "FrogSlider":
         """An independent solver in the same state (the modes, read-only, are shared)."""
@@ -266,9 +269,9 @@ class FrogSlider:
         p = self._pressure(self._a, gain, h_T) if self.modes.tail_p * gain < 0.5 else 0.0
         g = P.Bi * h_T + gain * p
         self._set_modes(n)
+        st.trusted = 0
+        st.h_next = min(st.h_next, 1e-3)
         self._hold(st, np.concatenate([self._a[:M], self.modes.c[M:] * g / self.modes.lam[M:]]))
-        self._st.trusted = 0
-        self._st.h_next = min(st.h_next, 1e-3)
         return True
 
     # --------------------------------------------------------------- outputs

@@ -8,8 +8,9 @@ and speed U at the Radau nodes c_1..c_K:
 - the modes and tail states exactly, for the flux polynomial g(s) = sum_i l_i(s/h) G_i (the
   Lagrange basis on the nodes, as the step itself, eq. 11-12):
   a(theta h) = exp(-lam theta h) a0 + c * sum_i W_i(theta) G_i,
-  W_i(theta) = h sum_k L[i, k] k! theta^(k+1) phi_(k+1)(-lam theta h);
-- u by its collocation polynomial through (0, u0) and the nodes;
+  W_i(theta) = h sum_k L[i, k] k! theta^(k+1) phi_(k+1)(-lam theta h) (ExpRadau.flux_weights,
+  the step's own coefficients at theta);
+- u by its collocation polynomial through (0, u0) and the nodes (numpy_stepper.guess_from);
 - p, theta(1), theta(0) from (a, u) as at a step's end (the tail closure at the state).
 At theta = 1 this is the step's end state (``check_end``). Accepted steps are taken from the
 numpy reference (``baselines.numpy_stepper``, the C stepper's steps): a step-doubled step is its
@@ -21,18 +22,15 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 
 import numpy as np
 
 from ...baselines import numpy_stepper as ns
-from ...model.thermal_modes import phi_functions
 from ...scene import Scene
 from ...solver.cstepper import FsState
 from ...solver.options import SolverOptions
 from ...solver.stepper import FrogSlider
-
-SIGNALS = ("zdot", "p", "theta", "theta_center")
+from .common import SIGNALS, rel_errors
 
 
 @contextlib.contextmanager
@@ -70,16 +68,9 @@ def _recording(steps: list):
 def dense_state(col, modes, piece, theta: float):
     """(a, u) at the fraction theta of the solved step ``piece`` (module docstring)."""
     _, a0, u0, h, r = piece[:5]
-    K, L, fact = col.K, col.L, col._fact
-    z = -modes.lam * theta * h
-    phis = phi_functions(z[None, :], order=K)
-    W = np.array([h * sum(L[i, k] * fact[k] * theta ** (k + 1) * phis[k][0] for k in range(K))
-                  for i in range(K)])
-    a = np.exp(z) * a0 + modes.c * (W.T @ r.G)
-    x = np.concatenate([[0.0], col.c])
-    vals = np.concatenate([[u0], r.U])
-    u = sum(vals[i] * math.prod((theta - x[m]) / (x[i] - x[m]) for m in range(K + 1) if m != i)
-            for i in range(K + 1))
+    z, W = col.flux_weights(np.array([theta]), h)  # the step's own formula, at theta
+    a = np.exp(z[0]) * a0 + modes.c * (W[0].T @ r.G)
+    u = ns.guess_from(col, r, u0, 0.0, [theta])[0]  # u's collocation polynomial
     return a, float(u)
 
 
@@ -102,17 +93,18 @@ def check_end(col, modes, piece) -> float:
 
 def probe(scene: Scene, tols, every: float = 1.0, fine: float | None = None,
           ref_tol: float = 1e-11, t_min: float = 1.0) -> list[dict]:
-    """Per tol: the largest error of the dense output at the fine grid points inside slip steps
-    (relative to each signal's largest |value|, for tau >= t_min), beside the error at the
-    coarse output points themselves; the reference is the C core at ref_tol on the fine grid."""
+    """Per tol: the largest error of the dense output at the fine grid points inside slip steps,
+    beside the error at the coarse output points themselves, both as the bench measures
+    (``common.rel_errors``: relative to each signal's largest |value| for tau >= t_min); the
+    reference is the C core at ref_tol on the fine grid."""
     fine = fine or scene.dt
     n_fine = int(round(scene.t_end / fine))
     n_coarse = int(round(scene.t_end / every))
     stride = int(round(every / fine))
     ref = FrogSlider(scene.params, options=SolverOptions(tol=ref_tol)).advance_batch(
         [fine] * n_fine, 1.0, 1.0)
-    scale = {k: float(np.max(np.abs(ref[k]))) for k in SIGNALS}
     grid = np.arange(1, n_fine + 1) * fine
+    mask = grid >= t_min - 1e-12
     rows = []
     for tol in tols:
         steps: list = []
@@ -120,23 +112,26 @@ def probe(scene: Scene, tols, every: float = 1.0, fine: float | None = None,
             s = ns.NumpyFrogSlider(scene.params, options=SolverOptions(tol=tol))
             coarse = s.advance_batch([every] * n_coarse, 1.0, 1.0)
         col, modes = s._col, s.modes
-        err, points, end = {k: 0.0 for k in SIGNALS}, 0, 0.0
+        # the dense values at the points inside slip steps, the reference's elsewhere (no error)
+        dense = {k: np.array(ref[k], dtype=float) for k in SIGNALS}
+        points, end = 0, 0.0
         for pieces in steps:
             for pc in pieces:
                 t0, h = pc[0], pc[3]
                 end = max(end, check_end(col, modes, pc))
-                inside = np.flatnonzero((grid > t0 + 1e-12) & (grid < t0 + h - 1e-12)
-                                        & (grid >= t_min))
+                inside = np.flatnonzero((grid > t0 + 1e-12) & (grid < t0 + h - 1e-12) & mask)
                 for j in inside:
                     o = outputs_at(s, pc, (grid[j] - t0) / h)
                     for k in SIGNALS:
-                        err[k] = max(err[k], abs(o[k] - ref[k][j]) / scale[k])
-                    points += 1
-        at_steps = max(abs(coarse[k][i] - ref[k][stride * (i + 1) - 1]) / scale[k]
-                       for k in SIGNALS for i in range(n_coarse) if (i + 1) * every >= t_min)
+                        dense[k][j] = o[k]
+                points += inside.size
+        err = rel_errors(dense, ref, mask)
+        sub = slice(stride - 1, None, stride)  # the fine points at the coarse outputs
+        at_outputs = rel_errors(coarse, {k: np.asarray(ref[k])[sub] for k in SIGNALS},
+                                mask[sub])["err"]
         rows.append({"tol": tol, "slip_steps": len(steps), "points": points,
-                     "dense": err, "dense_max": max(err.values()), "at_outputs": at_steps,
-                     "end_check": end})
+                     "dense": {k: err[k] for k in SIGNALS}, "dense_max": err["err"],
+                     "at_outputs": at_outputs, "end_check": end})
     return rows
 
 
