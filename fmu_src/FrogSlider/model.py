@@ -75,5 +75,9 @@ class Model(Slave):
     def advance(self, core: FrogSlider, dt: float) -> None:
         core.advance(dt, self.values["h_F"], self.values["h_T"])
 
+    def fast_inputs(self, fast) -> bool:
+        fast.h_F, fast.h_T, fast.dt_scale = self.values["h_F"], self.values["h_T"], 1.0
+        return True
+
     def outputs(self, core: FrogSlider) -> dict:
         return core.outputs(h_F=self.values["h_F"], which=self._outputs_wanted)

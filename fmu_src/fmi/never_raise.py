@@ -99,6 +99,15 @@ def report(slave, call: str, e: BaseException) -> None:
             pass
 
 
+def _arm(slave) -> None:
+    try:
+        arm = getattr(type(slave), "_arm", None)
+        if arm is not None:
+            arm(slave)
+    except BaseException:  # noqa: BLE001 - _arm never raises; this is for a broken instance
+        pass
+
+
 def _wrap(name: str, fn):
     on_error = ENTRY_POINTS[name][1]
     kind = _GETTER_TYPE.get(name)
@@ -130,6 +139,9 @@ def _wrap(name: str, fn):
             if on_error is None:
                 return self.rejected_state(f"fmi2GetFMUstate failed: {type(e).__name__}")
             return on_error(args)
+        finally:
+            if mutates:  # the native doStep follows what the call left (Slave._arm)
+                _arm(self)
     call.never_raises = True
     return call
 

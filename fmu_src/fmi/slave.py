@@ -30,9 +30,13 @@ never matters. Whatever is accepted maps to finite core parameters with finite o
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import math
+import os
+import sys
 import weakref
+from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
@@ -40,7 +44,7 @@ from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
 from .never_raise import describe, guard, report
-from ..frogslider_core.solver import state as core_state
+from ..frogslider_core.solver import cstepper, state as core_state
 from ..frogslider_core.solver.stepper import H_MAX
 
 # serialized: MAGIC, the build id and a newline, then the JSON payload (never starts with 0x00)
@@ -129,6 +133,53 @@ def check_payload(p: dict) -> str | None:
     return None
 
 
+# FROGSLIDER_FMU_FAST_STEP=0: every doStep through pythonfmu and Python (the same results; for
+# comparisons and for debugging the Python path)
+FAST_STEP_ENV = "FROGSLIDER_FMU_FAST_STEP"
+_BINARY = {"linux": ("linux", ".so"), "win32": ("win", ".dll"), "darwin": ("darwin", ".dylib")}
+
+
+def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
+    """A handle of the C stepper's doStep without Python (cstepper.FsFast, not ready), offered
+    to the native status shim of the FMU whose resources these are (fmu_src/native: its fmi2DoStep
+    then calls ``fs_fast_step`` first), or None: the variable above says no, the shim is not
+    loaded in this process (this instance runs without it, e.g. in-process tests) or it takes no
+    offer (not inside one of its calls). Never raises."""
+    try:
+        if os.environ.get(FAST_STEP_ENV, "1") == "0" or not resources:
+            return None
+        plat, ext = _BINARY.get(sys.platform, (None, None))
+        if plat is None:
+            return None
+        path = str(Path(resources).parent / "binaries" / f"{plat}{8 * ctypes.sizeof(ctypes.c_void_p)}"
+                   / f"{model}{ext}")
+        lib = cstepper.load()
+        fast = cstepper.FsFast(ready=0, dt_scale=1.0)
+        fn = ctypes.cast(lib.fs_fast_step, ctypes.c_void_p).value
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+        if os.name == "nt":  # the loaded module only (no new reference)
+            k32 = ctypes.WinDLL("kernel32", use_last_error=True)
+            k32.GetModuleHandleW.restype = k32.GetProcAddress.restype = ctypes.c_void_p
+            k32.GetProcAddress.argtypes = [ctypes.c_void_p, ctypes.c_char_p]
+            module = k32.GetModuleHandleW(ctypes.c_wchar_p(path))
+            at = module and k32.GetProcAddress(ctypes.c_void_p(module),
+                                               b"fmi2_shim_offer_fast_step")
+            if not at:
+                return None
+            taken = proto(at)(fn, ctypes.addressof(fast))
+        else:  # RTLD_NOLOAD: the library already loaded, or nothing (never loads the shim)
+            try:
+                shim = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)
+            except OSError:
+                return None
+            offer = getattr(shim, "fmi2_shim_offer_fast_step", None)
+            taken = offer is not None and proto(ctypes.cast(offer, ctypes.c_void_p).value)(
+                fn, ctypes.addressof(fast))
+        return fast if taken else None
+    except BaseException:  # noqa: BLE001 - without it, every doStep takes the Python path
+        return None
+
+
 class Slave(Fmi2Slave):
     """Variables from ``VARIABLES``; every call validated, applied all or nothing, never raising."""
 
@@ -141,6 +192,7 @@ class Slave(Fmi2Slave):
     # a state that is not finite.
     OUTPUTS_MAY_OVERFLOW: bool = False
     _broken = None            # why the instance cannot work (never_raise sets it), or None
+    _fast = None              # the native doStep's handle (offer_fast_step), or None
     author = "FrogSlider developers"
     license = "MIT"
     copyright = "Copyright (c) 2026 FrogSlider developers"
@@ -168,6 +220,8 @@ class Slave(Fmi2Slave):
         self._by_vr = {"Real": {}, "Boolean": {}, "Integer": {}, "String": {}}
         for vr, var in self.vars.items():
             self._by_vr[type(var).__name__][vr] = self._by_name[var.name]
+        # doStep in the native layer (offer_fast_step), armed by _arm when a step can go there
+        self._fast = offer_fast_step(self.MODEL, kwargs.get("resources"))
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -202,6 +256,26 @@ class Slave(Fmi2Slave):
 
     def outputs(self, core) -> dict:
         raise NotImplementedError
+
+    def fast_inputs(self, fast) -> bool:
+        """Set the core's held inputs and time scale (h_F, h_T, dt_scale) in the native doStep's
+        handle from the values now; False: this model's doSteps always take the Python path."""
+        return False
+
+    def _arm(self) -> None:
+        """Make the native doStep current after a call that may have changed the core, its
+        state or the inputs (never_raise runs it after every call that changes something; do_step
+        after its own): ready while an initialized core can take the step without Python, with
+        the inputs held now; off otherwise. Never raises (off, then)."""
+        fast = self._fast
+        if fast is None:
+            return
+        try:
+            core = self._core
+            fast.ready = int(core is not None and not self.__dict__.get("_broken")
+                             and self.fast_inputs(fast) and core.fill_fast(fast))
+        except BaseException:  # noqa: BLE001 - the Python path is always there
+            fast.ready = 0
 
     def core_state(self, core) -> dict:
         return core.get_state()
@@ -258,10 +332,11 @@ class Slave(Fmi2Slave):
             core = self._new_core()
             if core is None:
                 return None
-        # the cache is dropped by every doStep and setReal; before initialization the key
-        # holds the temporary core, so it is never current
-        key = (core,)
-        if self._cache is None or self._cache[0][0] is not core or core is not self._core:
+        # the cache is dropped by every doStep and setReal and is old after a native doStep
+        # (its count of steps); before initialization the key holds the temporary core, so it is
+        # never current
+        key = (core, self._fast.steps if self._fast is not None else 0)
+        if (self._cache is None or self._cache[0] != key or core is not self._core):
             try:
                 out = self.outputs(core)
             except (ValueError, ArithmeticError, RuntimeError) as e:
@@ -321,8 +396,9 @@ class Slave(Fmi2Slave):
 
     def _outputs_now(self):
         """The cached outputs when they are current (the hot path of a master's getReal)."""
-        c = self._cache
-        if c is not None and c[0][0] is self._core and self._core is not None:
+        c, f = self._cache, self._fast
+        if (c is not None and c[0][0] is self._core and self._core is not None
+                and c[0][1] == (f.steps if f is not None else 0)):
             return c[1]
         return self._current_outputs()
 
@@ -424,6 +500,7 @@ class Slave(Fmi2Slave):
                           f"{type(e).__name__}: {e}")
         except BaseException as e:  # noqa: BLE001 - never_raise's rules, by hand
             report(self, describe(self, "do_step", (current_time, step_size)), e)
+        self._arm()  # the step may have refined the modes or rolled back: new buffers
         return True
     do_step.never_raises = True
 

@@ -30,6 +30,11 @@
  *   sees shim handles, checked against a registry before anything reaches the inner library.
  *   A handle also carries the shim's bookkeeping (model state, start time, last successful
  *   time), and a serialized state starts with a 32-byte shim header carrying the same.
+ * - doStep without Python: the Python instance may offer a function of the model's compiled
+ *   stepper and its handle (fmi2_shim_offer_fast_step, from any call on the instance); fmi2DoStep
+ *   calls it first and goes to pythonfmu only when it declines (not ready, or a step that fails,
+ *   which it leaves undone: the Python path then repeats it, refines or reports). A doStep is
+ *   then ~0.2 us of C around the step instead of ~1.9 us of pythonfmu and Python.
  *
  * Exit order, Linux only (evidence in tests/test_c_host.py): pythonfmu 0.7's library keeps its
  * interpreter guard in a static std::shared_ptr<PyState> whose destructor runs from the exit
@@ -259,6 +264,10 @@ static const char* state_name(int st) {
 #define MASK_fmi2GetBooleanStatus         MASK_fmi2GetStatus
 #define MASK_fmi2GetStringStatus          MASK_fmi2GetStatus
 
+/* A model's doStep that needs no Python (fmi2_shim_offer_fast_step): 0 when the step is done,
+ * anything else when the model's full path must take it (the state is then as it was). */
+typedef int (*FastStep)(void* ctx, double h);
+
 typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions master;  /* the master's callbacks */
@@ -270,6 +279,8 @@ typedef struct {
     double time;                   /* the last successful communication point */
     fmi2Status lastDoStep;         /* the status of the last fmi2DoStep (fmi2OK before any) */
     Mutex lock;                    /* serialises the calls on this instance */
+    FastStep fast;                 /* the model's doStep without Python (or NULL) ... */
+    void* fast_ctx;                /* ... and its handle, owned by the Python instance */
 } Shim;
 
 /* The running call on this thread: its instance and the worst status logged during it. */
@@ -431,6 +442,18 @@ EXPORT int frogslider_python_plan(const char* resources, char* report, size_t si
     return python_plan(resources, report, size);
 }
 
+/* The Python instance of the running call offers its doStep without Python (fn, ctx), or
+ * withdraws it (fn = NULL): fmi2DoStep then calls fn first and the inner library only when fn
+ * does not take the step. ctx stays the instance's: the shim drops it before the instance can
+ * go (fmi2Reset, fmi2FreeInstance). Returns 1 when taken, 0 outside a call on an instance. */
+EXPORT int fmi2_shim_offer_fast_step(FastStep fn, void* ctx) {
+    Frame* f = top;
+    if (!f) return 0;
+    f->s->fast = fn;
+    f->s->fast_ctx = fn ? ctx : NULL;
+    return 1;
+}
+
 EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                                      fmi2String resources, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -478,6 +501,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     if (!s) return;
     Frame f;
     frame_enter(&f, s);
+    s->fast = NULL;  /* its handle goes with the Python instance */
     /* after fmi2Fatal pythonfmu's interpreter state is broken: the inner instance is leaked */
     if (s->state != FatalState) in_fmi2FreeInstance(s->inner);
     frame_leave(&f, fmi2OK);
@@ -532,6 +556,7 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(c, fmi2Reset)
+    s->fast = NULL;  /* the handle goes with the old Python instance; the new one offers its own */
     st = in_fmi2Reset(s->inner);  /* pythonfmu re-creates the Python instance */
     if (OKISH(SO_FAR(st))) {
         s->state = Instantiated;
@@ -601,7 +626,10 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     if (fabs(t - s->time) > 1e-9 * (fabs(s->time) > 1.0 ? fabs(s->time) : 1.0))
         FAIL("fmi2DoStep: currentCommunicationPoint = %.17g, but the last successful "
              "communication point is %.17g", t, s->time);
-    st = in_fmi2DoStep(s->inner, t, h, noSetPrior);
+    if (s->fast && s->fast(s->fast_ctx, h) == 0)
+        st = fmi2OK;  /* the model's step without Python (the same result) */
+    else
+        st = in_fmi2DoStep(s->inner, t, h, noSetPrior);
     st = SO_FAR(st);
     s->lastDoStep = st;
     if (OKISH(st)) s->time = t + h;

@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 CSRC = HERE / "csrc"
 SOURCES = ("fs_law.c", "fs_coefficients.c", "fs_newton.c", "fs_stick.c", "fs_slip.c", "fs_run.c")
 HEADERS = ("fs_stepper.h", "fs_internal.h")
-API_VERSION = 1
+API_VERSION = 2
 KMAX = 8
 
 # fs_report.code
@@ -67,6 +67,13 @@ class FsState(Structure):
                 ("trusted_hF", c_double), ("trusted_hT", c_double),
                 ("n_steps", c_int64), ("n_events", c_int64), ("h_F", c_double),
                 ("h_T", c_double)]
+
+
+class FsFast(Structure):
+    """fs_fast: a held-input step without Python around it (``FrogSlider.fill_fast``)."""
+    _fields_ = [("ready", c_int32), ("M", c_int32), ("model", c_void_p), ("cache", c_void_p),
+                ("st", c_void_p), ("a", c_void_p), ("save", c_void_p), ("h_F", c_double),
+                ("h_T", c_double), ("dt_scale", c_double), ("steps", c_int64)]
 
 
 class FsResume(Structure):
@@ -231,6 +238,8 @@ def _prototypes(lib) -> None:
     lib.outputs_raw = unconverted(lib.fs_outputs, c_int)
     lib.fs_law_value.argtypes = [POINTER(FsLaw), c_double, _PD, _PD]
     lib.fs_law_value.restype = c_int
+    lib.fs_fast_step.argtypes = [c_void_p, c_double]
+    lib.fs_fast_step.restype = c_int
 
 
 # ------------------------------------------------------------------ building

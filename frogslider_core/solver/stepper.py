@@ -126,6 +126,7 @@ class FrogSlider:
         self._st0, self._a0 = FsState(), np.empty(0)  # the start of an interval that bails
         self._p_st0, self._p_a0 = ctypes.byref(self._st0), dptr(self._a0)
         self._pkey = None
+        self._fast_key, self._save = None, np.empty(0)  # fill_fast's
 
     def _ptrs(self):
         """byref/pointers of the model, the state and the amplitudes, rebuilt when one of them is
@@ -228,6 +229,30 @@ class FrogSlider:
                       A=A, L=L, fact=fact, dense=dense, samples=samples)
         self._model = cstepper.Model(scalars, arrays, self._claw, self._claw_keep)
         self._cache = cstepper.Cache(K, m.n_states, cache_slots(m.n_states), self._lib)
+
+    def fill_fast(self, fast: cstepper.FsFast) -> bool:
+        """Point the C handle ``fast`` (cstepper.FsFast) at this solver's model, cache and
+        state: ``fs_fast_step(fast, h)`` then is ``advance(h * fast.dt_scale, fast.h_F,
+        fast.h_T)`` with no Python around it (an FMU's doStep in its native layer), the same
+        call of the C stepper. The caller sets the inputs and ``ready``, keeps this solver alive
+        while the handle is used and fills it again after every call of this solver that may
+        replace what it points to (advance, rollback, set_state, reset; cheap when nothing
+        was). False for a friction law in Python: its C callback needs the interpreter."""
+        if self._claw.kind == cstepper.LAW_CALLBACK:
+            return False
+        k = self._fast_key
+        if (k is None or k[0] is not fast or k[1] is not self._buf or k[2] is not self._model
+                or k[3] is not self._cache):
+            n = _ST_DOUBLES + self.modes.n_states
+            if self._save.size != n:
+                self._save = np.empty(n)
+            at = self._buf.ctypes.data
+            fast.M = self.modes.n_states
+            fast.model = ctypes.addressof(self._model.c)
+            fast.cache = self._cache.ptr
+            fast.st, fast.a, fast.save = at, at + _ST_BYTES, self._save.ctypes.data
+            self._fast_key = (fast, self._buf, self._model, self._cache)
+        return True
 
     # --------------------------------------------------------------- physics
     def _pressure(self, a: np.ndarray, heat_gain: float, h_T: float) -> float:

@@ -97,12 +97,17 @@ class Cases(Harness):
         case("getReal/SystemExit", o, "outputs", raiser(SystemExit(2)),
              lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals),
              lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals))
+        def python_step(t):
+            # the Python path of doStep (the native one has no Python to interrupt): its handle
+            # unarmed until the next call that changes something re-arms it
+            if o._fast is not None:
+                o._fast.ready = 0
+            return d.fmi2DoStep(c, t, 0.05, 1)
+
         case("doStep/KeyboardInterrupt", o._core, "checkpoint", raiser(KeyboardInterrupt()),
-             lambda: d.fmi2DoStep(c, 0.15, 0.05, 1), lambda: d.fmi2DoStep(c, 0.15, 0.05, 1),
-             kind="doStep")
+             lambda: python_step(0.15), lambda: python_step(0.15), kind="doStep")
         case("doStep/KeyboardInterrupt in the core", o, "advance", raiser(KeyboardInterrupt()),
-             lambda: d.fmi2DoStep(c, 0.2, 0.05, 1), lambda: d.fmi2DoStep(c, 0.2, 0.05, 1),
-             kind="doStep")
+             lambda: python_step(0.2), lambda: python_step(0.2), kind="doStep")
         h = c_void_p()
         case("getFMUstate/MemoryError", o, "core_state", raiser(MemoryError()),
              lambda: d.fmi2GetFMUstate(c, byref(h)), lambda: d.fmi2GetFMUstate(c, byref(h)))

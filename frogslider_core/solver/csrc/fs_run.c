@@ -230,6 +230,33 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
     return n;
 }
 
+int fs_fast_step(void *handle, double h)
+{
+    fs_fast *f = (fs_fast *)handle;
+    if (!f || !f->ready || !f->model || !f->st || !f->a || !f->save || f->M != f->model->M)
+        return -1;
+    double dt = h * f->dt_scale;
+    if (!(dt >= 0.0) || !isfinite(dt))
+        return -1;
+    if (dt == 0.0)  /* as FrogSlider.advance: nothing moves */
+        return 0;
+    const size_t sbytes = sizeof(fs_state), abytes = sizeof(double) * (size_t)f->M;
+    memcpy(f->save, f->st, sbytes);
+    memcpy(f->save + sbytes, f->a, abytes);
+    unsigned char record = 0;
+    double rec_hF = 0.0, out[7];
+    fs_report rep;
+    fs_run_intervals(f->model, f->cache, f->st, f->a, 1, &dt, &f->h_F, &f->h_T, &record, &rec_hF,
+                     out, NULL, NULL, NULL, &rep);
+    if (rep.code != FS_DONE) {
+        memcpy(f->st, f->save, sbytes);
+        memcpy(f->a, f->save + sbytes, abytes);
+        return rep.code;
+    }
+    f->steps += 1;
+    return 0;
+}
+
 int fs_api_version(void)
 {
     return FS_API_VERSION;

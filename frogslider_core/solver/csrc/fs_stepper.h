@@ -30,7 +30,7 @@
 extern "C" {
 #endif
 
-#define FS_API_VERSION 1
+#define FS_API_VERSION 2
 #define FS_KMAX 8          /* most Radau stages supported */
 
 /* result / bail codes (fs_report.code) */
@@ -138,6 +138,30 @@ FS_API int64_t fs_run_intervals(const fs_model *model, fs_cache *cache, fs_state
  * or a bail code (FS_BAIL_PRESSURE, FS_BAIL_LAW); rep may be NULL */
 FS_API int fs_outputs(const fs_model *model, const fs_state *st, const double *a, double h_F,
                       double *out7, fs_report *rep);
+
+/* A held-input step with no Python around it (an FMU's doStep, called by its native layer):
+ * the state (st, a) of a solver, the inputs to hold and the scratch to undo a failed step. The
+ * caller (stepper.FrogSlider.fill_fast) fills it and keeps everything it points to alive;
+ * ready = 0 refuses every step. */
+typedef struct {
+    int32_t ready;
+    int32_t M;             /* the amplitudes in a (= model->M) */
+    const fs_model *model;
+    fs_cache *cache;
+    fs_state *st;
+    double *a;
+    unsigned char *save;   /* sizeof(fs_state) + M doubles: the state before the step */
+    double h_F, h_T;       /* the held inputs */
+    double dt_scale;       /* tau per unit of the caller's time */
+    int64_t steps;         /* steps done here: outputs computed before a change are old */
+} fs_fast;
+
+/* Advance the state of ``handle`` (an fs_fast) by h * dt_scale with its inputs held: the same
+ * call as one interval of fs_run_intervals without outputs. All or nothing: 0 when done (steps
+ * + 1), otherwise the state is as it was and the return is -1 (not ready, or h not finite and
+ * >= 0) or the bail code; the caller then takes its full path (which repeats the step, refines
+ * the modes or reports). void *: the type of the native layer's function pointer. */
+FS_API int fs_fast_step(void *handle, double h);
 
 /* f(u) and df/du of the model's law (df may be NULL); returns FS_DONE or FS_BAIL_LAW */
 FS_API int fs_law_value(const fs_law *law, double u, double *f, double *df);

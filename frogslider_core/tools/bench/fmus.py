@@ -82,6 +82,33 @@ def python_layer(unzipped: Path, scene: Scene, cfg: Config) -> dict:
     return out
 
 
+class CStep:
+    """The core's compiled step alone on a twin of the FMU's core: what the FMU's native doStep
+    calls (fs_fast_step), through ctypes with nothing converted. ``call()`` takes one step;
+    ``noop()`` is the same call on a handle that declines at once (ctypes' own cost, subtracted
+    from a step's time to leave the C work)."""
+
+    def __init__(self, scene: Scene):
+        import ctypes
+        from ...solver import cstepper
+        self.core = scene.make_slider()
+        self.fast, self.off = cstepper.FsFast(dt_scale=1.0, h_F=1.0, h_T=1.0), cstepper.FsFast()
+        if not self.core.fill_fast(self.fast):
+            raise RuntimeError("the scene's core has no compiled step (a law in Python)")
+        self.fast.ready = 1
+        raw = cstepper.unconverted(cstepper.load().fs_fast_step, ctypes.c_int)
+        self._raw, self._h = raw, ctypes.c_void_p(ctypes.addressof(self.fast))
+        self._off = ctypes.c_void_p(ctypes.addressof(self.off))
+        self._ctypes = ctypes
+
+    def call(self, dt: float) -> None:
+        if self._raw(self._h, self._ctypes.c_double(dt)) != 0:  # its buffers stay then
+            raise RuntimeError("the twin core's compiled step declined")
+
+    def noop(self, dt: float) -> None:
+        self._raw(self._off, self._ctypes.c_double(dt))
+
+
 def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config, log) -> dict:
     """CPU time per step at dt = cfg.step_dt, from tau = 0 on fresh instances, medians of rounds.
 
@@ -146,6 +173,22 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
                     if key == "core_step":
                         core.outputs(h_F=1.0)
                 put(key, (clock() - c0) / n)
+            # the compiled step alone (what the native doStep runs), ctypes' cost apart
+            cs = CStep(scene)
+            c0 = clock()
+            for _ in range(n):
+                cs.call(dt)
+            put("c_step_call", (clock() - c0) / n)
+            c0 = clock()
+            for _ in range(n):
+                cs.noop(dt)
+            put("c_noop", (clock() - c0) / n)
+            for _ in range(n):
+                cs.core.outputs(h_F=1.0)
+            c0 = clock()
+            for _ in range(n):
+                cs.core.outputs(h_F=1.0)
+            put("core_outputs", (clock() - c0) / n)
             # the trivial FMU's doStep alone, with the core's work between its doSteps
             sl = FmuSlave(trivial_fmu, f"triv{r}polluted", tz)
             s, t, core, inside = sl.s, 0.0, scene.make_slider(), 0.0
@@ -177,17 +220,23 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
             # the other, timed call by call; their difference is the overhead at that step (the
             # same physics, the same cache state), and the trivial FMU's doStep is timed the same
             # way with the core's advance between its calls
+            # (the FMU's doStep runs the compiled step natively: the same step on a twin core's
+            # compiled step is the work to subtract, less ctypes' cost of calling it, the
+            # declined call's, timed the same way beside it)
             sl = FmuSlave(frog_fmu, f"frog{r}paired", fz, params, scene.tol)
-            s, t, core = sl.s, 0.0, scene.make_slider()
+            s, t, cs = sl.s, 0.0, CStep(scene)
             pc = time.perf_counter
             for _ in range(n):
                 t0 = pc()
                 s.doStep(t, dt)
                 t1 = pc()
-                core.advance(dt, 1.0, 1.0)
+                cs.call(dt)
                 t2 = pc()
+                cs.noop(dt)
+                t3 = pc()
                 t += dt
-                put("paired_overhead", (t1 - t0) - (t2 - t1))
+                put("paired_overhead", (t1 - t0) - ((t2 - t1) - (t3 - t2)))
+                put("paired_c_step", (t2 - t1) - (t3 - t2))
             sl.free()
             sl = FmuSlave(trivial_fmu, f"triv{r}paired", tz)
             s, t, core = sl.s, 0.0, scene.make_slider()
@@ -210,13 +259,15 @@ def per_step_costs(frog_fmu: Path, trivial_fmu: Path, scene: Scene, cfg: Config,
         / statistics.median(res["paired_trivial"][k * n:(k + 1) * n])
         for k in range(cfg.step_rounds))
     med["paired_ratio"] = med["paired_overhead"] / med["paired_trivial"]
-    med["overhead_direct"] = med["overhead_difference"] = med["fmu_dostep"] - med["core_advance"]
+    # what the FMU adds to the compiled step it runs (ctypes' cost of calling that apart)
+    med["c_step"] = med["c_step_call"] - med["c_noop"]
+    med["overhead_direct"] = med["overhead_difference"] = med["fmu_dostep"] - med["c_step"]
     med["overhead_step_direct"] = med["overhead_step_difference"] = \
-        med["fmu_step"] - med["core_step"]
+        med["fmu_step"] - med["c_step"] - med["core_outputs"]
     # the same ratio within each round (the spread the target's one number hides)
     med["overhead_ratio_rounds"] = sorted(
-        (f - c) / t for f, c, t in zip(res["fmu_dostep"], res["core_advance"],
-                                       res["trivial_dostep_with_core"]))
+        (f - (c - z)) / t for f, c, z, t in zip(res["fmu_dostep"], res["c_step_call"],
+                                                res["c_noop"], res["trivial_dostep_with_core"]))
     med["n"] = n
     med["rounds"] = cfg.step_rounds
     med["dt"] = dt

@@ -121,11 +121,12 @@ def analyse(R: dict, cfg: Config) -> None:
         T.append(dict(name=f"per-doStep overhead (dt = {ps['dt']:g}) <= 1.1x the trivial "
                            f"FMU's doStep", ok=ratio <= 1.1, ratio=ratio,
                       detail=(f"paired step by step: FrogSlider doStep minus the same step on "
-                              f"the core {1e6 * ps['paired_overhead']:.2f} us vs trivial doStep "
+                              f"the core's compiled step (ctypes' cost apart) "
+                              f"{1e6 * ps['paired_overhead']:.2f} us vs trivial doStep "
                               f"{1e6 * ps['paired_trivial']:.2f} us (medians over "
                               f"{ps['rounds'] * ps['n']} steps; per round {pr[0]:.2f} .. "
                               f"{pr[-1]:.2f}); " if paired is not None else "")
-                             + f"separate loops: FrogSlider doStep minus the core's advance "
+                             + f"separate loops: FrogSlider doStep minus the compiled step "
                              f"{1e6 * ps['overhead_direct']:.2f} us vs trivial doStep with the "
                              f"core's work between steps {1e6 * floor:.2f} us (ratio "
                              f"{ratio_loops:.2f}); hot loops: "
@@ -390,15 +391,20 @@ def write_report(R: dict, cfg: Config, out_dir: Path) -> None:
               f"{ps['n']} steps of dt = {ps['dt']:g} from tau = 0 (the slip start of the scene), "
               f"median of {ps['rounds']} rounds on fresh instances, CPU microseconds per step. "
               "The FMU runs the code it carries, so the core's share is measured beside it: the "
-              "same steps on the core alone in the same round; `overhead` = FMU - core alone "
-              "(a difference of two numbers, each a median).", "",
+              "same steps on a twin core in the same round. Its doStep runs the compiled step "
+              "natively (the shim calls fs_fast_step; the Python path only for a step it "
+              "declines), so the core's share is that compiled step: called through ctypes with "
+              f"nothing converted ({us('c_step_call')}), less the same call declined at once "
+              f"(ctypes' own cost, {us('c_noop')}); `overhead` = FMU - core alone (a difference "
+              f"of medians). The core's Python API for the same step, `advance`: "
+              f"{us('core_advance')}.", "",
               "| | FrogSlider FMU | overhead | core alone | trivial FMU |",
               "|---|---|---|---|---|",
               f"| doStep only | {us('fmu_dostep')} | {us('overhead_direct')} | "
-              f"{us('core_advance')} (advance) | {us('trivial_dostep')} |",
+              f"{us('c_step')} (compiled step) | {us('trivial_dostep')} |",
               f"| master's step (set inputs, doStep, get all outputs) | {us('fmu_step')} | "
-              f"{us('overhead_step_direct')} | {us('core_step')} (advance + outputs) | "
-              f"{us('trivial_step')} (set 1, get 1) |",
+              f"{us('overhead_step_direct')} | {us('c_step')} + {us('core_outputs')} "
+              f"(compiled step + outputs) | {us('trivial_step')} (set 1, get 1) |",
               f"| doStep with dt = 0 (adapter path, no physics, hot caches) | "
               f"{us('fmu_dostep_dt0')} | | | {us('trivial_dostep')} |",
               f"| doStep with the core's advance run between doSteps (cold caches) | | "
@@ -483,7 +489,8 @@ def print_summary(R: dict) -> None:
     ps = R.get("per_step")
     if ps:
         print(f"per-step (dt {ps['dt']:g}, us): FMU doStep {1e6 * ps['fmu_dostep']:.1f}, core "
-              f"advance {1e6 * ps['core_advance']:.1f}, overhead {1e6 * ps['overhead_direct']:.2f} "
+              f"compiled step {1e6 * ps['c_step']:.1f} (advance {1e6 * ps['core_advance']:.1f}), "
+              f"overhead {1e6 * ps['overhead_direct']:.2f} "
               f"(difference method {1e6 * ps['overhead_difference']:.1f}), trivial doStep "
               f"{1e6 * ps['trivial_dostep']:.2f} (after core work "
               f"{1e6 * ps['trivial_dostep_with_core']:.2f}), FMU doStep(dt=0) "

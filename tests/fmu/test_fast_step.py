@@ -1,0 +1,161 @@
+"""The native doStep (fmu_src/native's shim calling the C stepper's fs_fast_step, offered by
+fmi.slave.offer_fast_step): the same results as the Python path, bit for bit, taken wherever it
+can be, and declining to the Python path for everything else (errors, refinements)."""
+import gc
+import os
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+OUTS = ("z", "zdot", "p", "theta", "theta_center", "friction")
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmu_path, tmp_path_factory):
+    return extract(str(fmu_path), str(tmp_path_factory.mktemp("fast_step")))
+
+
+def slave_object(name):
+    """The Python slave of the instance ``name`` (in this process: fmpy loads the FMU here)."""
+    gc.collect()
+    found = [o for o in gc.get_objects() if not isinstance(o, type)
+             and any(c.__name__ == "Fmi2Slave" for c in type(o).__mro__[1:])
+             and getattr(o, "instance_name", None) == name]
+    assert len(found) == 1, found
+    return found[0]
+
+
+class Run:
+    """An initialized FrogSlider instance, its doSteps taken natively or not (``fast``): the
+    switch is read when the instance is made."""
+
+    def __init__(self, fmu_path, unzipped, name, fast: bool, logs=None):
+        md = read_model_description(str(fmu_path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        old = os.environ.get("FROGSLIDER_FMU_FAST_STEP")
+        os.environ["FROGSLIDER_FMU_FAST_STEP"] = "1" if fast else "0"
+        try:
+            self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                               modelIdentifier="FrogSlider", instanceName=name)
+            self.s.instantiate(loggingOn=False, callbacks=None)
+        finally:
+            if old is None:
+                os.environ.pop("FROGSLIDER_FMU_FAST_STEP")
+            else:
+                os.environ["FROGSLIDER_FMU_FAST_STEP"] = old
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+        self.py = slave_object(name)
+        self.python_steps = 0
+        real = self.py.do_step
+
+        def counted(t, h):  # pythonfmu calls the instance's do_step: this one while it is set
+            self.python_steps += 1
+            return real(t, h)
+        self.py.do_step = counted
+        self.t = 0.0
+
+    def step(self, dt, **inputs):
+        if inputs:
+            self.s.setReal([self.vr[k] for k in inputs], list(inputs.values()))
+        self.s.doStep(self.t, dt)
+        self.t += dt
+        return self.s.getReal([self.vr[k] for k in OUTS]) + \
+            [float(self.s.getBoolean([self.vr["stuck"]])[0])]
+
+    def state_bytes(self):
+        st = self.s.getFMUstate()
+        data = bytes(self.s.serializeFMUstate(st))
+        self.s.freeFMUstate(st)
+        return data
+
+    def free(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+def scenario(r: Run) -> np.ndarray:
+    """Inputs changing every step, steps of several sizes (0 too), an FMU state taken, the run
+    continued and the state put back, a second stretch from there, and a reset."""
+    rows = []
+    dts = [0.05, 0.001, 0.0, 0.2, 0.013]
+    for k in range(120):
+        rows.append(r.step(dts[k % 5], h_F=1.0 + 0.3 * np.sin(0.07 * k),
+                           h_T=1.0 if k < 60 else 1.5))
+    st = r.s.getFMUstate()
+    t_saved = r.t
+    for k in range(40):
+        rows.append(r.step(0.05))
+    r.s.setFMUstate(st)
+    r.s.freeFMUstate(st)
+    r.t = t_saved
+    for k in range(40):
+        rows.append(r.step(0.05, h_F=0.9))
+    r.s.reset()
+    r.s.setupExperiment(startTime=0.0)
+    r.s.enterInitializationMode()
+    r.s.exitInitializationMode()
+    r.t = 0.0
+    for k in range(60):
+        rows.append(r.step(0.05))
+    return np.array(rows)
+
+
+def test_the_native_dostep_gives_the_python_paths_bits(fmu_path, unzipped):
+    python = Run(fmu_path, unzipped, "python-path", fast=False)
+    native = Run(fmu_path, unzipped, "native-path", fast=True)
+    try:
+        a, b = scenario(python), scenario(native)
+        assert np.array_equal(a, b)  # every output of every step, exactly
+        assert python.state_bytes() == native.state_bytes()
+    finally:
+        python.free()
+        native.free()
+
+
+def test_the_native_dostep_is_taken_where_it_can_be(fmu_path, unzipped):
+    native = Run(fmu_path, unzipped, "native-taken", fast=True)
+    python = Run(fmu_path, unzipped, "python-taken", fast=False)
+    try:
+        for r in (native, python):
+            for k in range(100):
+                r.step(0.05, h_F=1.0 + 0.01 * k)
+        assert native.python_steps == 0 and python.python_steps == 100
+        assert native.py._fast is not None and native.py._fast.steps == 100
+        assert python.py._fast is None
+    finally:
+        native.free()
+        python.free()
+
+
+def test_a_step_the_native_path_declines_is_the_python_paths(fmu_path, unzipped):
+    """A runaway (p > p_max): fs_fast_step leaves the state as it was and declines; the Python
+    path repeats the step and reports it (fmi2Error), the instance unchanged; the steps after it
+    are native again and equal the Python path's."""
+    native = Run(fmu_path, unzipped, "native-declines", fast=True)
+    python = Run(fmu_path, unzipped, "python-declines", fast=False)
+    try:
+        for r in (native, python):
+            r.step(5.0)
+        before = native.state_bytes()
+        for r in (native, python):
+            r.s.setReal([r.vr["h_F"]], [1e6])
+            with pytest.raises(FMICallException):
+                r.s.doStep(r.t, 5.0)
+        assert native.python_steps == 1  # the declined step, repeated by the Python path
+        for r in (native, python):
+            r.s.setReal([r.vr["h_F"]], [1.0])  # the input as before, to compare the states
+        after = native.state_bytes()
+        assert after == python.state_bytes()
+        # unchanged but for the shim header's last doStep status (bytes 24..31, now fmi2Error)
+        assert after[:24] == before[:24] and after[32:] == before[32:]
+        a = [r.step(0.05) for r in (native, python) for _ in range(20)]
+        assert np.array_equal(np.array(a[:20]), np.array(a[20:]))
+        assert native.python_steps == 1
+    finally:
+        native.free()
+        python.free()
