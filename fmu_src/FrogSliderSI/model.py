@@ -14,7 +14,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from . import interface as I
 from ..fmi.slave import Slave
-from ..frogslider_core import FrogSlider, SolverOptions, __version__
+from ..frogslider_core import OUTPUTS, FrogSlider, SolverOptions, __version__
 from ..frogslider_core.model.si import PlateSI
 
 _PARAMS = tuple(v.name for v in I.VARIABLES if v.causality == "parameter")
@@ -63,6 +63,15 @@ class Model(Slave):
     def advance(self, core: FrogSlider, dt: float) -> None:
         p, v = self._plate, self.values
         core.advance(p.tau(dt), p.h_F(v["F"]), p.h_T(v["T_amb"]))
+
+    def fast_inputs(self, fast) -> bool:
+        p, v = self._plate, self.values
+        fast.h_F, fast.h_T, fast.dt_unit = p.h_F(v["F"]), p.h_T(v["T_amb"]), p.t_star
+        fast.check = 1
+        m = p.output_map()  # the outputs' map, in the order of the core's outputs (fs_outputs)
+        for k, name in enumerate(OUTPUTS):
+            fast.scale[k], fast.offset[k] = m[name]
+        return True
 
     def outputs(self, core: FrogSlider) -> dict:
         return self._plate.to_si(core.outputs(h_F=self._plate.h_F(self.values["F"])))

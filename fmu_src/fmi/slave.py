@@ -154,7 +154,7 @@ def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
         path = str(Path(resources).parent / "binaries" / f"{plat}{8 * ctypes.sizeof(ctypes.c_void_p)}"
                    / f"{model}{ext}")
         lib = cstepper.load()
-        fast = cstepper.FsFast(ready=0, dt_scale=1.0)
+        fast = cstepper.FsFast(ready=0, dt_unit=1.0)
         fn = ctypes.cast(lib.fs_fast_step, ctypes.c_void_p).value
         proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
         if os.name == "nt":  # the loaded module only (no new reference)
@@ -258,8 +258,10 @@ class Slave(Fmi2Slave):
         raise NotImplementedError
 
     def fast_inputs(self, fast) -> bool:
-        """Set the core's held inputs and time scale (h_F, h_T, dt_scale) in the native doStep's
-        handle from the values now; False: this model's doSteps always take the Python path."""
+        """Set the native doStep's handle from the values now: the core's held inputs h_F, h_T,
+        the time unit dt_unit (the master's time per tau) and, for a model whose outputs may
+        overflow, check = 1 and the outputs' map (offset + scale * y per core output, as
+        ``outputs`` computes them). False: this model's doSteps always take the Python path."""
         return False
 
     def _arm(self) -> None:

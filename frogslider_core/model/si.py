@@ -265,20 +265,29 @@ class PlateSI:
         """t = t* tau [s]."""
         return tau * self.t_star
 
+    # the SI FMU's name of each core output (SPEC §9 -> §10)
+    SI_NAMES = {"z": "x", "zdot": "v", "p": "P", "theta": "T_face", "theta_center": "T_center",
+                "friction": "F_friction", "stuck": "stuck"}
+
+    def output_map(self) -> dict:
+        """{core output: (scale, offset)}: its SI value is scale * y, or offset + scale * y
+        where offset != 0 (the temperatures); stuck is not mapped (1, 0)."""
+        return {"z": (self.L, 0.0), "zdot": (self.v_star, 0.0), "p": (self.P_star, 0.0),
+                "theta": (self.T0, self.T_ref), "theta_center": (self.T0, self.T_ref),
+                "friction": (self.F_star, 0.0), "stuck": (1.0, 0.0)}
+
     def to_si(self, out: dict) -> dict:
         """The core's outputs (SPEC §9 names, any subset) as the SI FMU's outputs (SPEC §10)."""
-        m = {"zdot": ("v", lambda y: self.v_star * y), "z": ("x", lambda y: self.L * y),
-             "p": ("P", lambda y: self.P_star * y),
-             "theta": ("T_face", lambda y: self.T_ref + self.T0 * y),
-             "theta_center": ("T_center", lambda y: self.T_ref + self.T0 * y),
-             "friction": ("F_friction", lambda y: self.F_star * y),
-             "stuck": ("stuck", lambda y: bool(y) if isinstance(y, (bool, int, float)) else y)}
+        m = self.output_map()
         res = {}
         for k, y in out.items():
             if k not in m:
                 raise ValueError(f"to_si: unknown output {k!r}; known: {sorted(m)}")
-            name, fn = m[k]
-            res[name] = fn(y)
+            if k == "stuck":
+                res["stuck"] = bool(y) if isinstance(y, (bool, int, float)) else y
+                continue
+            scale, offset = m[k]
+            res[self.SI_NAMES[k]] = offset + scale * y if offset != 0.0 else scale * y
         return res
 
     def summary(self) -> dict:

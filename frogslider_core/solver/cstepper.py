@@ -73,7 +73,9 @@ class FsFast(Structure):
     """fs_fast: a held-input step without Python around it (``FrogSlider.fill_fast``)."""
     _fields_ = [("ready", c_int32), ("M", c_int32), ("model", c_void_p), ("cache", c_void_p),
                 ("st", c_void_p), ("a", c_void_p), ("save", c_void_p), ("h_F", c_double),
-                ("h_T", c_double), ("dt_scale", c_double), ("steps", c_int64)]
+                ("h_T", c_double), ("dt_unit", c_double), ("steps", c_int64),
+                ("check", c_int32), ("pad", c_int32), ("scale", c_double * N_OUTPUTS),
+                ("offset", c_double * N_OUTPUTS)]
 
 
 class FsResume(Structure):

@@ -232,7 +232,7 @@ class FrogSlider:
 
     def fill_fast(self, fast: cstepper.FsFast) -> bool:
         """Point the C handle ``fast`` (cstepper.FsFast) at this solver's model, cache and
-        state: ``fs_fast_step(fast, h)`` then is ``advance(h * fast.dt_scale, fast.h_F,
+        state: ``fs_fast_step(fast, h)`` then is ``advance(h / fast.dt_unit, fast.h_F,
         fast.h_T)`` with no Python around it (an FMU's doStep in its native layer), the same
         call of the C stepper. The caller sets the inputs and ``ready``, keeps this solver alive
         while the handle is used and fills it again after every call of this solver that may

@@ -235,7 +235,7 @@ int fs_fast_step(void *handle, double h)
     fs_fast *f = (fs_fast *)handle;
     if (!f || !f->ready || !f->model || !f->st || !f->a || !f->save || f->M != f->model->M)
         return -1;
-    double dt = h * f->dt_scale;
+    double dt = h / f->dt_unit;
     if (!(dt >= 0.0) || !isfinite(dt))
         return -1;
     if (dt == 0.0)  /* as FrogSlider.advance: nothing moves */
@@ -248,10 +248,17 @@ int fs_fast_step(void *handle, double h)
     fs_report rep;
     fs_run_intervals(f->model, f->cache, f->st, f->a, 1, &dt, &f->h_F, &f->h_T, &record, &rec_hF,
                      out, NULL, NULL, NULL, &rep);
-    if (rep.code != FS_DONE) {
+    int r = rep.code;
+    if (r == FS_DONE && f->check) {  /* the outputs the caller would refuse the step for */
+        r = fs_outputs(f->model, f->st, f->a, f->h_F, out, &rep) ? -1 : 0;
+        for (int k = 0; k < 7 && r == 0; k++)
+            if (!isfinite(f->offset[k] + f->scale[k] * out[k]))
+                r = -1;
+    }
+    if (r != FS_DONE) {
         memcpy(f->st, f->save, sbytes);
         memcpy(f->a, f->save + sbytes, abytes);
-        return rep.code;
+        return r;
     }
     f->steps += 1;
     return 0;

@@ -152,15 +152,20 @@ typedef struct {
     double *a;
     unsigned char *save;   /* sizeof(fs_state) + M doubles: the state before the step */
     double h_F, h_T;       /* the held inputs */
-    double dt_scale;       /* tau per unit of the caller's time */
+    double dt_unit;        /* the caller's time per unit of tau (a step of h is h / dt_unit) */
     int64_t steps;         /* steps done here: outputs computed before a change are old */
+    int32_t check;         /* 1: refuse a step whose mapped outputs are not all finite */
+    int32_t pad;
+    double scale[7], offset[7];  /* the caller's outputs: offset + scale * y (fs_outputs' y) */
 } fs_fast;
 
-/* Advance the state of ``handle`` (an fs_fast) by h * dt_scale with its inputs held: the same
- * call as one interval of fs_run_intervals without outputs. All or nothing: 0 when done (steps
- * + 1), otherwise the state is as it was and the return is -1 (not ready, or h not finite and
- * >= 0) or the bail code; the caller then takes its full path (which repeats the step, refines
- * the modes or reports). void *: the type of the native layer's function pointer. */
+/* Advance the state of ``handle`` (an fs_fast) by h / dt_unit with its inputs held: the same
+ * call as one interval of fs_run_intervals without outputs; with check, the outputs after it
+ * (h_F held) mapped by offset + scale * y must be finite. All or nothing: 0 when done (steps
+ * + 1), otherwise the state is as it was and the return is -1 (not ready, h / dt_unit not
+ * finite and >= 0, outputs that fail or are not finite) or the bail code; the caller then takes
+ * its full path (which repeats the step, refines the modes or reports). void *: the type of the
+ * native layer's function pointer. */
 FS_API int fs_fast_step(void *handle, double h);
 
 /* f(u) and df/du of the model's law (df may be NULL); returns FS_DONE or FS_BAIL_LAW */

@@ -92,7 +92,7 @@ class CStep:
         import ctypes
         from ...solver import cstepper
         self.core = scene.make_slider()
-        self.fast, self.off = cstepper.FsFast(dt_scale=1.0, h_F=1.0, h_T=1.0), cstepper.FsFast()
+        self.fast, self.off = cstepper.FsFast(dt_unit=1.0, h_F=1.0, h_T=1.0), cstepper.FsFast()
         if not self.core.fill_fast(self.fast):
             raise RuntimeError("the scene's core has no compiled step (a law in Python)")
         self.fast.ready = 1

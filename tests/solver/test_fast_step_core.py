@@ -1,0 +1,81 @@
+"""fs_fast_step, the held-input step an FMU's native doStep runs (csrc/fs_run.c): the same
+state as FrogSlider.advance bit for bit, all or nothing, and its output check."""
+import ctypes
+import math
+
+import numpy as np
+import pytest
+
+from frogslider_core import FrogSlider, OUTPUTS
+from frogslider_core.solver import cstepper
+
+LIB = cstepper.load()
+
+
+def handle(core, h_F=1.0, h_T=1.0, unit=1.0):
+    f = cstepper.FsFast(h_F=h_F, h_T=h_T, dt_unit=unit)
+    assert core.fill_fast(f)
+    f.ready = 1
+    return f
+
+
+def step(f, h):
+    return LIB.fs_fast_step(ctypes.addressof(f), h)
+
+
+@pytest.mark.parametrize("eps1", [800.0, 1e10])
+def test_the_fast_step_is_advance(eps1):
+    a, b = FrogSlider(eps1=eps1), FrogSlider(eps1=eps1)
+    f = handle(b, unit=0.5)
+    for k in range(300):
+        h_F = 1.0 + 0.2 * math.sin(0.1 * k)
+        a.advance(0.02, h_F, 1.0)
+        f.h_F = h_F
+        assert step(f, 0.01) == 0  # 0.01 / unit 0.5 = 0.02 in tau
+    assert a._buf.tobytes() == b._buf.tobytes() and f.steps == 300
+    assert a.outputs() == b.outputs()
+
+
+def test_a_failed_fast_step_leaves_the_state():
+    core = FrogSlider()
+    f = handle(core)
+    assert step(f, 5.0) == 0
+    before = core._buf.tobytes()
+    f.h_F = 1e6  # a runaway past p_max
+    assert step(f, 5.0) == cstepper.PMAX
+    assert core._buf.tobytes() == before and f.steps == 1
+    for bad in (math.nan, -1.0, math.inf):
+        assert step(f, bad) == -1
+    f.ready = 0
+    f.h_F = 1.0
+    assert step(f, 0.05) == -1 and core._buf.tobytes() == before
+
+
+def test_the_fast_step_refuses_outputs_that_overflow_their_map():
+    """check = 1: outputs mapped by offset + scale * y must be finite (FrogSliderSI's outputs of
+    a finite tau state); the verdict is Python's for the same numbers."""
+    core = FrogSlider()
+    ref = FrogSlider()
+    f = handle(core)
+    f.check = 1
+    for k in range(7):
+        f.scale[k], f.offset[k] = 1.0, 0.0
+    assert step(f, 1.0) == 0
+    ref.advance(1.0, 1.0, 1.0)
+    p = ref.outputs()["p"]
+    before = core._buf.tobytes()
+    ip = OUTPUTS.index("p")
+    for scale, offset in [(1e308, 0.0), (-1e308, 0.0), (1.0, math.inf), (1e300, 1e300)]:
+        f.scale[ip], f.offset[ip] = scale, offset
+        ref_state = ref._buf.tobytes()
+        ref.advance(1.0, 1.0, 1.0)
+        y = ref.outputs()["p"]
+        ref._adopt(np.frombuffer(ref_state).copy())
+        finite = math.isfinite(offset + scale * y)
+        assert step(f, 1.0) == (0 if finite else -1), (scale, offset, y)
+        if not finite:
+            assert core._buf.tobytes() == before
+        else:
+            core._adopt(np.frombuffer(before).copy())
+            core.fill_fast(f)
+    assert p > 1.0  # the scene's p after tau = 1: 1e308 p overflows
