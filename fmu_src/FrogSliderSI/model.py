@@ -66,11 +66,13 @@ class Model(Slave):
 
     def fast_inputs(self, fast) -> bool:
         p, v = self._plate, self.values
-        fast.h_F, fast.h_T, fast.dt_unit = p.h_F(v["F"]), p.h_T(v["T_amb"]), p.t_star
-        fast.check = 1
-        m = p.output_map()  # the outputs' map, in the order of the core's outputs (fs_outputs)
-        for k, name in enumerate(OUTPUTS):
-            fast.scale[k], fast.offset[k] = m[name]
+        fast.h_F, fast.h_T = p.h_F(v["F"]), p.h_T(v["T_amb"])
+        if self.__dict__.get("_fast_plate") is not p:  # the plate's map, once per plate
+            fast.dt_unit, fast.check = p.t_star, 1
+            m = p.output_map()  # in the order of the core's outputs (fs_outputs)
+            for k, name in enumerate(OUTPUTS):
+                fast.scale[k], fast.offset[k] = m[name]
+            self._fast_plate = p
         return True
 
     def outputs(self, core: FrogSlider) -> dict:

@@ -274,8 +274,8 @@ class Slave(Fmi2Slave):
             return
         try:
             core = self._core
-            fast.ready = int(core is not None and not self.__dict__.get("_broken")
-                             and self.fast_inputs(fast) and core.fill_fast(fast))
+            fast.ready = (core is not None and not self._broken and self.fast_inputs(fast)
+                          and core.fill_fast(fast))
         except BaseException:  # noqa: BLE001 - the Python path is always there
             fast.ready = 0
 

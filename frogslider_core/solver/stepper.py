@@ -238,11 +238,11 @@ class FrogSlider:
         while the handle is used and fills it again after every call of this solver that may
         replace what it points to (advance, rollback, set_state, reset; cheap when nothing
         was). False for a friction law in Python: its C callback needs the interpreter."""
-        if self._claw.kind == cstepper.LAW_CALLBACK:
-            return False
         k = self._fast_key
         if (k is None or k[0] is not fast or k[1] is not self._buf or k[2] is not self._model
                 or k[3] is not self._cache):
+            if self._claw.kind == cstepper.LAW_CALLBACK:
+                return False
             n = _ST_DOUBLES + self.modes.n_states
             if self._save.size != n:
                 self._save = np.empty(n)
