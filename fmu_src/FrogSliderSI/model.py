@@ -64,6 +64,11 @@ class Model(Slave):
         p, v = self._plate, self.values
         core.advance(p.tau(dt), p.h_F(v["F"]), p.h_T(v["T_amb"]))
 
+    _CORE_OUTPUT = {si: core for core, si in PlateSI.SI_NAMES.items()}
+
+    def core_output_of(self, name: str) -> str:
+        return self._CORE_OUTPUT[name]
+
     def fast_inputs(self, fast) -> bool:
         p, v = self._plate, self.values
         fast.h_F, fast.h_T = p.h_F(v["F"]), p.h_T(v["T_amb"])

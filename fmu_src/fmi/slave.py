@@ -44,6 +44,7 @@ from pythonfmu.variables import Boolean, Real
 
 from . import variables as fv
 from .never_raise import describe, guard, report
+from ..frogslider_core.model.parameters import OUTPUTS
 from ..frogslider_core.solver import cstepper, state as core_state
 from ..frogslider_core.solver.stepper import H_MAX
 
@@ -139,12 +140,14 @@ FAST_STEP_ENV = "FROGSLIDER_FMU_FAST_STEP"
 _BINARY = {"linux": ("linux", ".so"), "win32": ("win", ".dll"), "darwin": ("darwin", ".dylib")}
 
 
-def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
-    """A handle of the C stepper's doStep without Python (cstepper.FsFast, not ready), offered
-    to the native status shim of the FMU whose resources these are (fmu_src/native: its fmi2DoStep
-    then calls ``fs_fast_step`` first), or None: the variable above says no, the shim is not
-    loaded in this process (this instance runs without it, e.g. in-process tests) or it takes no
-    offer (not inside one of its calls). Never raises."""
+def offer_fast_step(model: str, resources, output_table) -> "cstepper.FsFast | None":
+    """A handle of the C stepper's doStep and outputs without Python (cstepper.FsFast, not
+    ready), offered to the native status shim of the FMU whose resources these are (fmu_src/native:
+    its fmi2DoStep, fmi2GetReal and fmi2GetBoolean then call ``fs_fast_step`` / ``fs_fast_get``
+    first), or None: the variable above says no, the shim is not loaded in this process (this
+    instance runs without it, e.g. in-process tests) or it takes no offer (not inside one of its
+    calls). ``output_table()``: {value reference: (type, index of the core output)} of the
+    outputs the shim may answer. Never raises."""
     try:
         if os.environ.get(FAST_STEP_ENV, "1") == "0" or not resources:
             return None
@@ -154,9 +157,22 @@ def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
         path = str(Path(resources).parent / "binaries" / f"{plat}{8 * ctypes.sizeof(ctypes.c_void_p)}"
                    / f"{model}{ext}")
         lib = cstepper.load()
-        fast = cstepper.FsFast(ready=0, dt_unit=1.0)
+        fast = cstepper.FsFast(ready=0, dt_unit=1.0, out_steps=-1)
+        for k in range(cstepper.N_OUTPUTS):  # the core's outputs as they are (a model may map)
+            fast.scale[k], fast.offset[k] = 1.0, 0.0
+        outputs = output_table()
+        n_vr = 1 + max(outputs, default=-1)
+        tables = (ctypes.c_int8 * max(n_vr, 1))(), (ctypes.c_int8 * max(n_vr, 1))()
+        for t in tables:
+            ctypes.memset(t, 0xFF, ctypes.sizeof(t))  # -1: not an output of that type
+        for vr, (kind, index) in outputs.items():
+            tables[kind == "Boolean"][vr] = index
+        fast.n_vr = n_vr
+        fast.real_of, fast.bool_of = (ctypes.addressof(t) for t in tables)
+        fast._tables = tables  # alive with the handle
         fn = ctypes.cast(lib.fs_fast_step, ctypes.c_void_p).value
-        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+        get = ctypes.cast(lib.fs_fast_get, ctypes.c_void_p).value
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
         if os.name == "nt":  # the loaded module only (no new reference)
             k32 = ctypes.WinDLL("kernel32", use_last_error=True)
             k32.GetModuleHandleW.restype = k32.GetProcAddress.restype = ctypes.c_void_p
@@ -166,7 +182,7 @@ def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
                                                b"fmi2_shim_offer_fast_step")
             if not at:
                 return None
-            taken = proto(at)(fn, ctypes.addressof(fast))
+            taken = proto(at)(fn, get, ctypes.addressof(fast))
         else:  # RTLD_NOLOAD: the library already loaded, or nothing (never loads the shim)
             try:
                 shim = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)
@@ -174,7 +190,7 @@ def offer_fast_step(model: str, resources) -> "cstepper.FsFast | None":
                 return None
             offer = getattr(shim, "fmi2_shim_offer_fast_step", None)
             taken = offer is not None and proto(ctypes.cast(offer, ctypes.c_void_p).value)(
-                fn, ctypes.addressof(fast))
+                fn, get, ctypes.addressof(fast))
         return fast if taken else None
     except BaseException:  # noqa: BLE001 - without it, every doStep takes the Python path
         return None
@@ -220,8 +236,8 @@ class Slave(Fmi2Slave):
         self._by_vr = {"Real": {}, "Boolean": {}, "Integer": {}, "String": {}}
         for vr, var in self.vars.items():
             self._by_vr[type(var).__name__][vr] = self._by_name[var.name]
-        # doStep in the native layer (offer_fast_step), armed by _arm when a step can go there
-        self._fast = offer_fast_step(self.MODEL, kwargs.get("resources"))
+        # doStep and the outputs in the native layer (offer_fast_step), armed by _arm
+        self._fast = offer_fast_step(self.MODEL, kwargs.get("resources"), self._output_table)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -264,6 +280,16 @@ class Slave(Fmi2Slave):
         ``outputs`` computes them). False: this model's doSteps always take the Python path."""
         return False
 
+    def _output_table(self) -> dict:
+        """{value reference: (type, index of the core output)} of this instance's outputs."""
+        index = {name: k for k, name in enumerate(OUTPUTS)}
+        return {vr: (type(var).__name__, index[self.core_output_of(var.name)])
+                for vr, var in self.vars.items() if self._by_name[var.name].causality == "output"}
+
+    def core_output_of(self, name: str) -> str:
+        """The core output (parameters.OUTPUTS) that this model's output ``name`` is."""
+        return name
+
     def _arm(self) -> None:
         """Make the native doStep current after a call that may have changed the core, its
         state or the inputs (never_raise runs it after every call that changes something; do_step
@@ -274,6 +300,7 @@ class Slave(Fmi2Slave):
             return
         try:
             core = self._core
+            fast.out_steps = -1  # the outputs again: the call may have changed the inputs
             fast.ready = (core is not None and not self._broken and self.fast_inputs(fast)
                           and core.fill_fast(fast))
         except BaseException:  # noqa: BLE001 - the Python path is always there

@@ -33,8 +33,9 @@
  * - doStep without Python: the Python instance may offer a function of the model's compiled
  *   stepper and its handle (fmi2_shim_offer_fast_step, from any call on the instance); fmi2DoStep
  *   calls it first and goes to pythonfmu only when it declines (not ready, or a step that fails,
- *   which it leaves undone: the Python path then repeats it, refines or reports). A doStep is
- *   then ~0.2 us of C around the step instead of ~1.9 us of pythonfmu and Python.
+ *   which it leaves undone: the Python path then repeats it, refines or reports), and
+ *   fmi2GetReal / fmi2GetBoolean of outputs call the stepper's fs_fast_get the same way. A doStep
+ *   is then ~0.2 us of C around the step instead of ~1.9 us of pythonfmu and Python.
  *
  * Exit order, Linux only (evidence in tests/test_c_host.py): pythonfmu 0.7's library keeps its
  * interpreter guard in a static std::shared_ptr<PyState> whose destructor runs from the exit
@@ -267,6 +268,10 @@ static const char* state_name(int st) {
 /* A model's doStep that needs no Python (fmi2_shim_offer_fast_step): 0 when the step is done,
  * anything else when the model's full path must take it (the state is then as it was). */
 typedef int (*FastStep)(void* ctx, double h);
+/* ... and its outputs: 0 when it filled reals (fmi2GetReal) or bools (fmi2GetBoolean, reals
+ * NULL) for every value reference, anything else (nothing written) for the inner library. */
+typedef int (*FastGet)(void* ctx, const fmi2ValueReference* vr, size_t n, fmi2Real* reals,
+                       fmi2Boolean* bools);
 
 typedef struct {
     fmi2Component inner;
@@ -279,8 +284,9 @@ typedef struct {
     double time;                   /* the last successful communication point */
     fmi2Status lastDoStep;         /* the status of the last fmi2DoStep (fmi2OK before any) */
     Mutex lock;                    /* serialises the calls on this instance */
-    FastStep fast;                 /* the model's doStep without Python (or NULL) ... */
-    void* fast_ctx;                /* ... and its handle, owned by the Python instance */
+    FastStep fast;                 /* the model's doStep without Python (or NULL), ... */
+    FastGet fast_get;              /* its outputs (or NULL) ... */
+    void* fast_ctx;                /* ... and their handle, owned by the Python instance */
 } Shim;
 
 /* The running call on this thread: its instance and the worst status logged during it. */
@@ -442,15 +448,17 @@ EXPORT int frogslider_python_plan(const char* resources, char* report, size_t si
     return python_plan(resources, report, size);
 }
 
-/* The Python instance of the running call offers its doStep without Python (fn, ctx), or
- * withdraws it (fn = NULL): fmi2DoStep then calls fn first and the inner library only when fn
- * does not take the step. ctx stays the instance's: the shim drops it before the instance can
- * go (fmi2Reset, fmi2FreeInstance). Returns 1 when taken, 0 outside a call on an instance. */
-EXPORT int fmi2_shim_offer_fast_step(FastStep fn, void* ctx) {
+/* The Python instance of the running call offers its doStep and outputs without Python (step,
+ * get on the handle ctx), or withdraws them (NULL): fmi2DoStep, fmi2GetReal and fmi2GetBoolean
+ * then call them first and the inner library only when they decline. ctx stays the instance's:
+ * the shim drops it before the instance can go (fmi2Reset, fmi2FreeInstance). Returns 1 when
+ * taken, 0 outside a call on an instance. */
+EXPORT int fmi2_shim_offer_fast_step(FastStep step, FastGet get, void* ctx) {
     Frame* f = top;
     if (!f) return 0;
-    f->s->fast = fn;
-    f->s->fast_ctx = fn ? ctx : NULL;
+    f->s->fast = ctx ? step : NULL;
+    f->s->fast_get = ctx ? get : NULL;
+    f->s->fast_ctx = ctx;
     return 1;
 }
 
@@ -502,6 +510,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     Frame f;
     frame_enter(&f, s);
     s->fast = NULL;  /* its handle goes with the Python instance */
+    s->fast_get = NULL;
     /* after fmi2Fatal pythonfmu's interpreter state is broken: the inner instance is leaked */
     if (s->state != FatalState) in_fmi2FreeInstance(s->inner);
     frame_leave(&f, fmi2OK);
@@ -557,6 +566,7 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(c, fmi2Reset)
     s->fast = NULL;  /* the handle goes with the old Python instance; the new one offers its own */
+    s->fast_get = NULL;
     st = in_fmi2Reset(s->inner);  /* pythonfmu re-creates the Python instance */
     if (OKISH(SO_FAR(st))) {
         s->state = Instantiated;
@@ -579,9 +589,28 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
         st = in_##name(s->inner, vr, n, value);                                               \
         END                                                                                   \
     }
-ARRAY_CALL(fmi2GetReal, fmi2Real)
+/* the outputs without Python where the model offers them (the same values: the same C) */
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                              fmi2Real value[]) {
+    BEGIN(c, fmi2GetReal)
+    ARRAY_OK("fmi2GetReal", vr, n);
+    ARRAY_OK("fmi2GetReal", value, n);
+    if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, value, NULL) == 0)
+        goto done;
+    st = in_fmi2GetReal(s->inner, vr, n, value);
+    END
+}
+EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 fmi2Boolean value[]) {
+    BEGIN(c, fmi2GetBoolean)
+    ARRAY_OK("fmi2GetBoolean", vr, n);
+    ARRAY_OK("fmi2GetBoolean", value, n);
+    if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, NULL, value) == 0)
+        goto done;
+    st = in_fmi2GetBoolean(s->inner, vr, n, value);
+    END
+}
 ARRAY_CALL(fmi2GetInteger, fmi2Integer)
-ARRAY_CALL(fmi2GetBoolean, fmi2Boolean)
 ARRAY_CALL(fmi2GetString, fmi2String)
 ARRAY_CALL(fmi2SetReal, const fmi2Real)
 ARRAY_CALL(fmi2SetInteger, const fmi2Integer)

@@ -74,8 +74,9 @@ class FsFast(Structure):
     _fields_ = [("ready", c_int32), ("M", c_int32), ("model", c_void_p), ("cache", c_void_p),
                 ("st", c_void_p), ("a", c_void_p), ("save", c_void_p), ("h_F", c_double),
                 ("h_T", c_double), ("dt_unit", c_double), ("steps", c_int64),
-                ("check", c_int32), ("pad", c_int32), ("scale", c_double * N_OUTPUTS),
-                ("offset", c_double * N_OUTPUTS)]
+                ("check", c_int32), ("n_vr", c_int32), ("scale", c_double * N_OUTPUTS),
+                ("offset", c_double * N_OUTPUTS), ("real_of", c_void_p), ("bool_of", c_void_p),
+                ("out", c_double * N_OUTPUTS), ("out_steps", c_int64)]
 
 
 class FsResume(Structure):
@@ -242,6 +243,9 @@ def _prototypes(lib) -> None:
     lib.fs_law_value.restype = c_int
     lib.fs_fast_step.argtypes = [c_void_p, c_double]
     lib.fs_fast_step.restype = c_int
+    lib.fs_fast_get.argtypes = [c_void_p, POINTER(ctypes.c_uint), ctypes.c_size_t, _PD,
+                                POINTER(c_int)]
+    lib.fs_fast_get.restype = c_int
 
 
 # ------------------------------------------------------------------ building

@@ -91,17 +91,20 @@ class Cases(Harness):
         case("setReal/surrogate", o, "check_inputs", raiser(ValueError("bad \udcff byte")),
              lambda: d.fmi2SetReal(c, vr1, 1, (c_double * 1)(2.0)),
              lambda: d.fmi2DoStep(c, 0.1, 0.05, 1))
+        def python_path():
+            # the Python path of doStep and getReal (the native one has no Python to interrupt):
+            # its handle unarmed until the next call that changes something re-arms it
+            if o._fast is not None:
+                o._fast.ready = 0
+
         o._cache = None
         vals = (c_double * len(self.outputs))()
         vrs = (c_uint * len(self.outputs))(*(self.vr[n] for n in self.outputs))
         case("getReal/SystemExit", o, "outputs", raiser(SystemExit(2)),
-             lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals),
+             lambda: (python_path(), d.fmi2GetReal(c, vrs, len(self.outputs), vals))[1],
              lambda: d.fmi2GetReal(c, vrs, len(self.outputs), vals))
         def python_step(t):
-            # the Python path of doStep (the native one has no Python to interrupt): its handle
-            # unarmed until the next call that changes something re-arms it
-            if o._fast is not None:
-                o._fast.ready = 0
+            python_path()
             return d.fmi2DoStep(c, t, 0.05, 1)
 
         case("doStep/KeyboardInterrupt", o._core, "checkpoint", raiser(KeyboardInterrupt()),

@@ -66,13 +66,23 @@ class Run:
         self.s.enterInitializationMode()
         self.s.exitInitializationMode()
         self.py = slave_object(name)
-        self.python_steps = 0
-        real = self.py.do_step
+        self.python_steps = self.python_gets = 0
+        step, get_real, get_boolean = self.py.do_step, self.py.get_real, self.py.get_boolean
 
-        def counted(t, h):  # pythonfmu calls the instance's do_step: this one while it is set
+        # pythonfmu calls the instance's methods: these while they are set
+        def counted(t, h):
             self.python_steps += 1
-            return real(t, h)
-        self.py.do_step = counted
+            return step(t, h)
+
+        def counted_real(vrs):
+            self.python_gets += 1
+            return get_real(vrs)
+
+        def counted_boolean(vrs):
+            self.python_gets += 1
+            return get_boolean(vrs)
+        self.py.do_step, self.py.get_real = counted, counted_real
+        self.py.get_boolean = counted_boolean
         self.t = 0.0
 
     def step(self, dtau, drive=None, ambient=None):
@@ -153,6 +163,11 @@ def test_the_native_dostep_is_taken_where_it_can_be(fmu):
             for k in range(100):
                 r.step(0.05, drive=1.0 + 0.01 * k)
         assert native.python_steps == 0 and python.python_steps == 100
+        # the outputs too (getReal, getBoolean each step), but not a getReal of an input
+        assert native.python_gets == 0 and python.python_gets == 200
+        drive = native.s.getReal([native.vr[native.m["drive"]]])
+        assert drive == [native.m["F"] * (1.0 + 0.01 * 99)]
+        assert native.python_gets == 1
         assert native.py._fast is not None and native.py._fast.steps == 100
         assert python.py._fast is None
     finally:

@@ -79,3 +79,36 @@ def test_the_fast_step_refuses_outputs_that_overflow_their_map():
             core._adopt(np.frombuffer(before).copy())
             core.fill_fast(f)
     assert p > 1.0  # the scene's p after tau = 1: 1e308 p overflows
+
+
+def test_the_fast_outputs_are_the_cores():
+    """fs_fast_get: the outputs of the handle's state for value references through its tables,
+    mapped (scale * y, offset + scale * y), once per step; anything else declined."""
+    core = FrogSlider()
+    f = handle(core, h_F=1.3)
+    real_of = (ctypes.c_int8 * 4)(3, -1, 0, 6)   # vr 0: theta, 1: none, 2: z, 3: stuck
+    bool_of = (ctypes.c_int8 * 4)(-1, -1, -1, 6)
+    f.n_vr, f.real_of, f.bool_of = 4, ctypes.addressof(real_of), ctypes.addressof(bool_of)
+    for k in range(7):
+        f.scale[k], f.offset[k] = 1.0, 0.0
+    f.scale[3], f.offset[3] = 2.0, 300.0
+    f.out_steps = -1
+    vr = (ctypes.c_uint * 2)(0, 2)
+    out = (ctypes.c_double * 2)()
+    flag = (ctypes.c_int * 1)()
+    for _ in range(3):
+        assert step(f, 0.7) == 0
+        assert LIB.fs_fast_get(ctypes.addressof(f), vr, 2, out, None) == 0
+        o = core.outputs(h_F=1.3)
+        assert list(out) == [300.0 + 2.0 * o["theta"], o["z"]]
+        one = (ctypes.c_uint * 1)(3)
+        assert LIB.fs_fast_get(ctypes.addressof(f), one, 1, None, flag) == 0
+        assert flag[0] == int(o["stuck"])
+    bad = (ctypes.c_uint * 1)(1)
+    assert LIB.fs_fast_get(ctypes.addressof(f), bad, 1, out, None) == -1   # not an output
+    far = (ctypes.c_uint * 1)(9)
+    assert LIB.fs_fast_get(ctypes.addressof(f), far, 1, out, None) == -1   # beyond the table
+    assert LIB.fs_fast_get(ctypes.addressof(f), vr, 1, None, flag) == -1  # not a Boolean
+    f.scale[3] = math.inf
+    f.out_steps = -1
+    assert LIB.fs_fast_get(ctypes.addressof(f), vr, 2, out, None) == -1   # not finite

@@ -264,6 +264,41 @@ int fs_fast_step(void *handle, double h)
     return 0;
 }
 
+int fs_fast_get(void *handle, const unsigned int *vr, size_t n, double *reals, int *bools)
+{
+    fs_fast *f = (fs_fast *)handle;
+    if (!f || !f->ready || !f->model || !f->st || !f->a || f->M != f->model->M
+        || !(reals || bools) || (n > 0 && !vr))
+        return -1;
+    const int8_t *of = reals ? f->real_of : f->bool_of;
+    if (!of)
+        return -1;
+    for (size_t i = 0; i < n; i++)  /* all of them outputs, or the full path answers */
+        if (vr[i] >= (unsigned int)f->n_vr || of[vr[i]] < 0 || of[vr[i]] >= 7)
+            return -1;
+    if (f->out_steps != f->steps) {
+        double y[7];
+        if (fs_outputs(f->model, f->st, f->a, f->h_F, y, NULL))
+            return -1;
+        for (int k = 0; k < 7; k++) {
+            double v = f->offset[k] != 0.0 ? f->offset[k] + f->scale[k] * y[k]
+                                           : f->scale[k] * y[k];
+            if (!isfinite(v))
+                return -1;
+            f->out[k] = v;
+        }
+        f->out_steps = f->steps;
+    }
+    for (size_t i = 0; i < n; i++) {
+        double v = f->out[of[vr[i]]];
+        if (reals)
+            reals[i] = v;
+        else
+            bools[i] = v != 0.0;
+    }
+    return 0;
+}
+
 int fs_api_version(void)
 {
     return FS_API_VERSION;

@@ -155,8 +155,14 @@ typedef struct {
     double dt_unit;        /* the caller's time per unit of tau (a step of h is h / dt_unit) */
     int64_t steps;         /* steps done here: outputs computed before a change are old */
     int32_t check;         /* 1: refuse a step whose mapped outputs are not all finite */
-    int32_t pad;
-    double scale[7], offset[7];  /* the caller's outputs: offset + scale * y (fs_outputs' y) */
+    int32_t n_vr;          /* the value references 0 .. n_vr - 1 that real_of / bool_of map */
+    double scale[7], offset[7];  /* the caller's outputs: offset + scale * y (fs_outputs' y;
+                                  * scale * y where offset = 0) */
+    const int8_t *real_of; /* per value reference: the fs_outputs index of a Real output, -1 */
+    const int8_t *bool_of; /* the same for a Boolean output (stuck: y != 0), -1 */
+    double out[7];         /* the mapped outputs at ... */
+    int64_t out_steps;     /* ... this count of steps; -1: none (the caller resets it when
+                            * the inputs or the state change under it) */
 } fs_fast;
 
 /* Advance the state of ``handle`` (an fs_fast) by h / dt_unit with its inputs held: the same
@@ -167,6 +173,13 @@ typedef struct {
  * its full path (which repeats the step, refines the modes or reports). void *: the type of the
  * native layer's function pointer. */
 FS_API int fs_fast_step(void *handle, double h);
+
+/* The outputs of ``handle``'s state (h_F held) for the value references vr[0..n-1], into
+ * reals[i] (the Real outputs; reals may be NULL when n = 0) or bools[i] (the Boolean ones, when
+ * reals is NULL): computed once per step (out, out_steps), mapped by scale and offset. 0 when
+ * done; -1 (nothing written) when not ready, a value reference is not an output of that type,
+ * or the outputs fail or are not finite: the caller's full path then answers. */
+FS_API int fs_fast_get(void *handle, const unsigned int *vr, size_t n, double *reals, int *bools);
 
 /* f(u) and df/du of the model's law (df may be NULL); returns FS_DONE or FS_BAIL_LAW */
 FS_API int fs_law_value(const fs_law *law, double u, double *f, double *df);
