@@ -66,6 +66,16 @@ class Model(Slave):
 
     _CORE_OUTPUT = {si: core for core, si in PlateSI.SI_NAMES.items()}
 
+    def restore_core(self, values: dict, payload):
+        """make_core's plate is this instance's only with the core it made: a state whose core
+        part is refused keeps the plate of the core that stays."""
+        plate = self._plate
+        try:
+            return super().restore_core(values, payload)
+        except BaseException:
+            self._plate = plate
+            raise
+
     def core_output_of(self, name: str) -> str:
         return self._CORE_OUTPUT[name]
 

@@ -138,9 +138,13 @@ def check_payload(p: dict) -> str | None:
 # comparisons and for debugging the Python path)
 FAST_STEP_ENV = "FROGSLIDER_FMU_FAST_STEP"
 _BINARY = {"linux": ("linux", ".so"), "win32": ("win", ".dll"), "darwin": ("darwin", ".dylib")}
+# the handles offered to the shim, by id of their slave: alive whatever happens to the slave's
+# attributes (never_raise's restore, an interrupt before the assignment) until the slave goes,
+# which the shim's fmi2Reset / fmi2FreeInstance only let happen after dropping the handle
+_OFFERED: dict = {}
 
 
-def offer_fast_step(model: str, resources, output_table) -> "cstepper.FsFast | None":
+def offer_fast_step(slave, model: str, resources, output_table) -> "cstepper.FsFast | None":
     """A handle of the C stepper's doStep and outputs without Python (cstepper.FsFast, not
     ready), offered to the native status shim of the FMU whose resources these are (fmu_src/native:
     its fmi2DoStep, fmi2GetReal and fmi2GetBoolean then call ``fs_fast_step`` / ``fs_fast_get``
@@ -170,6 +174,7 @@ def offer_fast_step(model: str, resources, output_table) -> "cstepper.FsFast | N
         fast.n_vr = n_vr
         fast.real_of, fast.bool_of = (ctypes.addressof(t) for t in tables)
         fast._tables = tables  # alive with the handle
+        _OFFERED[id(slave)] = fast  # before the shim holds it
         fn = ctypes.cast(lib.fs_fast_step, ctypes.c_void_p).value
         get = ctypes.cast(lib.fs_fast_get, ctypes.c_void_p).value
         proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
@@ -191,6 +196,8 @@ def offer_fast_step(model: str, resources, output_table) -> "cstepper.FsFast | N
             offer = getattr(shim, "fmi2_shim_offer_fast_step", None)
             taken = offer is not None and proto(ctypes.cast(offer, ctypes.c_void_p).value)(
                 fn, get, ctypes.addressof(fast))
+        if not taken:
+            _OFFERED.pop(id(slave), None)
         return fast if taken else None
     except BaseException:  # noqa: BLE001 - without it, every doStep takes the Python path
         return None
@@ -237,7 +244,14 @@ class Slave(Fmi2Slave):
         for vr, var in self.vars.items():
             self._by_vr[type(var).__name__][vr] = self._by_name[var.name]
         # doStep and the outputs in the native layer (offer_fast_step), armed by _arm
-        self._fast = offer_fast_step(self.MODEL, kwargs.get("resources"), self._output_table)
+        self._fast = offer_fast_step(self, self.MODEL, kwargs.get("resources"),
+                                     self._output_table)
+
+    def __del__(self):
+        try:  # the shim has dropped the handle by now (fmi2Reset, fmi2FreeInstance)
+            _OFFERED.pop(id(self), None)
+        except BaseException:  # noqa: BLE001 - at interpreter exit the module may be gone
+            pass
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -295,9 +309,12 @@ class Slave(Fmi2Slave):
         state or the inputs (never_raise runs it after every call that changes something; do_step
         after its own): ready while an initialized core can take the step without Python, with
         the inputs held now; off otherwise. Never raises (off, then)."""
-        fast = self._fast
+        fast = self.__dict__.get("_fast")
         if fast is None:
-            return
+            fast = _OFFERED.get(id(self))
+            if fast is None:
+                return
+            self._fast = fast  # lost from the attributes; the shim holds it (the outputs' key)
         try:
             core = self._core
             fast.out_steps = -1  # the outputs again: the call may have changed the inputs

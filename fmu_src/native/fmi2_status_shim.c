@@ -568,6 +568,10 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     s->fast = NULL;  /* the handle goes with the old Python instance; the new one offers its own */
     s->fast_get = NULL;
     st = in_fmi2Reset(s->inner);  /* pythonfmu re-creates the Python instance */
+    if (!OKISH(SO_FAR(st))) {  /* the instance that offered may be gone again */
+        s->fast = NULL;
+        s->fast_get = NULL;
+    }
     if (OKISH(SO_FAR(st))) {
         s->state = Instantiated;
         s->startTime = s->time = 0.0;

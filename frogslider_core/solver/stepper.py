@@ -126,7 +126,7 @@ class FrogSlider:
         self._st0, self._a0 = FsState(), np.empty(0)  # the start of an interval that bails
         self._p_st0, self._p_a0 = ctypes.byref(self._st0), dptr(self._a0)
         self._pkey = None
-        self._fast_key, self._save = None, np.empty(0)  # fill_fast's
+        self._save = np.empty(0)  # fill_fast's undo buffer
 
     def _ptrs(self):
         """byref/pointers of the model, the state and the amplitudes, rebuilt when one of them is
@@ -238,8 +238,8 @@ class FrogSlider:
         while the handle is used and fills it again after every call of this solver that may
         replace what it points to (advance, rollback, set_state, reset; cheap when nothing
         was). False for a friction law in Python: its C callback needs the interpreter."""
-        k = self._fast_key
-        if (k is None or k[0] is not fast or k[1] is not self._buf or k[2] is not self._model
+        k = fast.__dict__.get("_filled")  # what the handle points at (another core, maybe)
+        if (k is None or k[0] is not self or k[1] is not self._buf or k[2] is not self._model
                 or k[3] is not self._cache):
             if self._claw.kind == cstepper.LAW_CALLBACK:
                 return False
@@ -251,7 +251,7 @@ class FrogSlider:
             fast.model = ctypes.addressof(self._model.c)
             fast.cache = self._cache.ptr
             fast.st, fast.a, fast.save = at, at + _ST_BYTES, self._save.ctypes.data
-            self._fast_key = (fast, self._buf, self._model, self._cache)
+            fast._filled = (self, self._buf, self._model, self._cache)  # alive while pointed at
         return True
 
     # --------------------------------------------------------------- physics

@@ -204,3 +204,22 @@ def test_a_step_the_native_path_declines_is_the_python_paths(fmu):
         native.free()
         python.free()
 
+
+
+def test_the_handle_outlives_a_lost_attribute(fmu):
+    """The shim holds the handle's address: it stays alive with the slave even when the slave's
+    attribute is gone (a never_raise restore that failed, an interrupt before the assignment),
+    and _arm still finds it. Under the sanitizer tier a freed handle would be a report."""
+    native = Run(fmu, "native-lost", fast=True)
+    python = Run(fmu, "python-lost", fast=False)
+    try:
+        handle = native.py._fast
+        del native.py.__dict__["_fast"]
+        gc.collect()
+        rows = [[r.step(0.05, drive=1.0 + 0.01 * k) for k in range(30)] for r in (native, python)]
+        assert np.array_equal(np.array(rows[0]), np.array(rows[1]))
+        assert native.python_steps == 0 and handle.steps == 30
+        assert native.py._fast is handle  # put back by the first call that re-armed it
+    finally:
+        native.free()
+        python.free()

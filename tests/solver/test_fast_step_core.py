@@ -112,3 +112,37 @@ def test_the_fast_outputs_are_the_cores():
     f.scale[3] = math.inf
     f.out_steps = -1
     assert LIB.fs_fast_get(ctypes.addressof(f), vr, 2, out, None) == -1   # not finite
+
+
+def test_a_handle_follows_the_core_filled_last():
+    """One handle, filled by one core, then another, then the first again: it points at the
+    one filled last (the record of what it points at is the handle's, not the core's)."""
+    c1, c2 = FrogSlider(), FrogSlider(eps1=1e4)
+    f = handle(c1)
+    assert c2.fill_fast(f) and f.st == c2._buf.ctypes.data
+    assert c1.fill_fast(f) and f.st == c1._buf.ctypes.data and f.a == f.st + ctypes.sizeof(
+        cstepper.FsState)
+    assert f.model == ctypes.addressof(c1._model.c)
+    c1.advance(0.3, 1.0, 1.0)
+    twin = FrogSlider()
+    twin.advance(0.3, 1.0, 1.0)
+    assert step(f, 0.3) == 0
+    twin.advance(0.3, 1.0, 1.0)
+    assert c1._buf.tobytes() == twin._buf.tobytes()
+
+
+def test_a_zero_step_with_the_output_check_checks():
+    """dt = 0 with check = 1 runs the outputs' check alone (the Python path refuses a doStep of
+    0 whose outputs cannot be represented, too); without check it is a no-op."""
+    core = FrogSlider()
+    f = handle(core)
+    assert step(f, 0.5) == 0
+    before = core._buf.tobytes()
+    f.check = 1
+    for k in range(7):
+        f.scale[k], f.offset[k] = 1.0, 0.0
+    assert step(f, 0.0) == 0 and f.steps == 1
+    f.scale[OUTPUTS.index("p")] = math.inf
+    assert step(f, 0.0) == -1 and core._buf.tobytes() == before
+    f.check = 0
+    assert step(f, 0.0) == 0 and f.steps == 1

@@ -238,7 +238,7 @@ int fs_fast_step(void *handle, double h)
     double dt = h / f->dt_unit;
     if (!(dt >= 0.0) || !isfinite(dt))
         return -1;
-    if (dt == 0.0)  /* as FrogSlider.advance: nothing moves */
+    if (dt == 0.0 && !f->check)  /* as FrogSlider.advance: nothing moves */
         return 0;
     const size_t sbytes = sizeof(fs_state), abytes = sizeof(double) * (size_t)f->M;
     memcpy(f->save, f->st, sbytes);
@@ -246,9 +246,12 @@ int fs_fast_step(void *handle, double h)
     unsigned char record = 0;
     double rec_hF = 0.0, out[7];
     fs_report rep;
-    fs_run_intervals(f->model, f->cache, f->st, f->a, 1, &dt, &f->h_F, &f->h_T, &record, &rec_hF,
-                     out, NULL, NULL, NULL, &rep);
-    int r = rep.code;
+    int r = FS_DONE;
+    if (dt > 0.0) {  /* dt = 0 with check: the outputs' check alone, as the Python path */
+        fs_run_intervals(f->model, f->cache, f->st, f->a, 1, &dt, &f->h_F, &f->h_T, &record,
+                         &rec_hF, out, NULL, NULL, NULL, &rep);
+        r = rep.code;
+    }
     if (r == FS_DONE && f->check) {  /* the outputs the caller would refuse the step for */
         r = fs_outputs(f->model, f->st, f->a, f->h_F, out, &rep) ? -1 : 0;
         for (int k = 0; k < 7 && r == 0; k++)
@@ -260,7 +263,8 @@ int fs_fast_step(void *handle, double h)
         memcpy(f->a, f->save + sbytes, abytes);
         return r;
     }
-    f->steps += 1;
+    if (dt > 0.0)
+        f->steps += 1;
     return 0;
 }
 
