@@ -594,26 +594,18 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
         END                                                                                   \
     }
 /* the outputs without Python where the model offers them (the same values: the same C) */
-EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                              fmi2Real value[]) {
-    BEGIN(c, fmi2GetReal)
-    ARRAY_OK("fmi2GetReal", vr, n);
-    ARRAY_OK("fmi2GetReal", value, n);
-    if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, value, NULL) == 0)
-        goto done;
-    st = in_fmi2GetReal(s->inner, vr, n, value);
-    END
-}
-EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                 fmi2Boolean value[]) {
-    BEGIN(c, fmi2GetBoolean)
-    ARRAY_OK("fmi2GetBoolean", vr, n);
-    ARRAY_OK("fmi2GetBoolean", value, n);
-    if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, NULL, value) == 0)
-        goto done;
-    st = in_fmi2GetBoolean(s->inner, vr, n, value);
-    END
-}
+#define FAST_GET_CALL(name, T, REALS, BOOLS)                                                  \
+    EXPORT fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, T value[]) { \
+        BEGIN(c, name)                                                                        \
+        ARRAY_OK(#name, vr, n);                                                               \
+        ARRAY_OK(#name, value, n);                                                            \
+        if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, REALS, BOOLS) == 0)       \
+            goto done;                                                                        \
+        st = in_##name(s->inner, vr, n, value);                                               \
+        END                                                                                   \
+    }
+FAST_GET_CALL(fmi2GetReal, fmi2Real, value, NULL)
+FAST_GET_CALL(fmi2GetBoolean, fmi2Boolean, NULL, value)
 ARRAY_CALL(fmi2GetInteger, fmi2Integer)
 ARRAY_CALL(fmi2GetString, fmi2String)
 ARRAY_CALL(fmi2SetReal, const fmi2Real)

@@ -102,6 +102,17 @@ REJECT_AT_SET = {
 MUST_REJECT = REJECT_AT_DESERIALIZE | REJECT_AT_SET
 
 
+def slave_object(name):
+    """The Python slave of the instance ``name`` of an FMU loaded in this process."""
+    import gc
+    gc.collect()
+    found = [o for o in gc.get_objects() if not isinstance(o, type)
+             and any(c.__name__ == "Fmi2Slave" for c in type(o).__mro__[1:])
+             and getattr(o, "instance_name", None) == name]
+    assert len(found) == 1, found
+    return found[0]
+
+
 def finite(x):
     return isinstance(x, float) and math.isfinite(x)
 

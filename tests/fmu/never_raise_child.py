@@ -10,14 +10,13 @@ the same as before and the status of a normal call afterwards.
 """
 from __future__ import annotations
 
-import gc
 import json
 import sys
 from ctypes import byref, c_double, c_uint, c_void_p
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fuzz_child import Harness  # noqa: E402
+from fuzz_child import Harness, slave_object  # noqa: E402
 
 
 def raiser(exc):
@@ -41,12 +40,7 @@ class Cases(Harness):
         return {"hang": self.hang}
 
     def slave_object(self, name):
-        gc.collect()
-        found = [o for o in gc.get_objects() if not isinstance(o, type)
-                 and any(c.__name__ == "Fmi2Slave" for c in type(o).__mro__[1:])
-                 and getattr(o, "instance_name", None) == name]
-        assert len(found) == 1, found
-        return found[0]
+        return slave_object(name)
 
     def fresh(self, name, initialize=True):
         s = self.new_slave(name)

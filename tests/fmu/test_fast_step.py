@@ -11,6 +11,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
+from fuzz_child import slave_object  # tests/fmu (pytest puts a test's folder on sys.path)
+
 # per model: its reals, inputs (name: at rest), the scene's time unit
 MODELS = {
     "FrogSlider": dict(outs=("z", "zdot", "p", "theta", "theta_center", "friction"),
@@ -30,16 +32,6 @@ def fmu(request, fmu_path, si_fmu_path, tmp_path_factory):
         from frogslider_core.model.si import PlateSI
         unit = PlateSI().t_star
     return request.param, path, unzipped, unit
-
-
-def slave_object(name):
-    """The Python slave of the instance ``name`` (in this process: fmpy loads the FMU here)."""
-    gc.collect()
-    found = [o for o in gc.get_objects() if not isinstance(o, type)
-             and any(c.__name__ == "Fmi2Slave" for c in type(o).__mro__[1:])
-             and getattr(o, "instance_name", None) == name]
-    assert len(found) == 1, found
-    return found[0]
 
 
 class Run:
