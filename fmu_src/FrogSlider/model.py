@@ -76,7 +76,7 @@ class Model(Slave):
         core.advance(dt, self.values["h_F"], self.values["h_T"])
 
     def fast_inputs(self, fast) -> bool:
-        fast.h_F, fast.h_T, fast.dt_unit = self.values["h_F"], self.values["h_T"], 1.0
+        fast.h_F, fast.h_T = self.values["h_F"], self.values["h_T"]  # time in tau: dt_unit 1
         return True
 
     def outputs(self, core: FrogSlider) -> dict:

@@ -585,27 +585,23 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
     END
 }
 
-#define ARRAY_CALL(name, T)                                                                   \
+/* an array call forwarded to the inner library after its checks; FIRST may answer it before
+ * (goto done) */
+#define ARRAY_CALL_FIRST(name, T, FIRST)                                                      \
     EXPORT fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, T value[]) { \
         BEGIN(c, name)                                                                        \
         ARRAY_OK(#name, vr, n);                                                               \
         ARRAY_OK(#name, value, n);                                                            \
+        FIRST                                                                                 \
         st = in_##name(s->inner, vr, n, value);                                               \
         END                                                                                   \
     }
+#define ARRAY_CALL(name, T) ARRAY_CALL_FIRST(name, T, )
 /* the outputs without Python where the model offers them (the same values: the same C) */
-#define FAST_GET_CALL(name, T, REALS, BOOLS)                                                  \
-    EXPORT fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t n, T value[]) { \
-        BEGIN(c, name)                                                                        \
-        ARRAY_OK(#name, vr, n);                                                               \
-        ARRAY_OK(#name, value, n);                                                            \
-        if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, REALS, BOOLS) == 0)       \
-            goto done;                                                                        \
-        st = in_##name(s->inner, vr, n, value);                                               \
-        END                                                                                   \
-    }
-FAST_GET_CALL(fmi2GetReal, fmi2Real, value, NULL)
-FAST_GET_CALL(fmi2GetBoolean, fmi2Boolean, NULL, value)
+#define NATIVE_GET(REALS, BOOLS)                                                              \
+    if (s->fast_get && value && s->fast_get(s->fast_ctx, vr, n, REALS, BOOLS) == 0) goto done;
+ARRAY_CALL_FIRST(fmi2GetReal, fmi2Real, NATIVE_GET(value, NULL))
+ARRAY_CALL_FIRST(fmi2GetBoolean, fmi2Boolean, NATIVE_GET(NULL, value))
 ARRAY_CALL(fmi2GetInteger, fmi2Integer)
 ARRAY_CALL(fmi2GetString, fmi2String)
 ARRAY_CALL(fmi2SetReal, const fmi2Real)

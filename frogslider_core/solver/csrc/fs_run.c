@@ -230,10 +230,34 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
     return n;
 }
 
+/* a handle that points at a model and a state of its size */
+static int fast_ok(const fs_fast *f)
+{
+    return f && f->ready && f->model && f->st && f->a && f->M == f->model->M;
+}
+
+/* the handle's outputs of its state now, mapped (scale * y, or offset + scale * y where
+ * offset != 0: the caller's own arithmetic), kept in f->out as those of step count ``steps``;
+ * -1 (f->out unchanged) when they fail or one is not finite */
+static int fast_outputs(fs_fast *f, int64_t steps)
+{
+    double y[7];
+    if (fs_outputs(f->model, f->st, f->a, f->h_F, y, NULL))
+        return -1;
+    for (int k = 0; k < 7; k++) {
+        y[k] = f->offset[k] != 0.0 ? f->offset[k] + f->scale[k] * y[k] : f->scale[k] * y[k];
+        if (!isfinite(y[k]))
+            return -1;
+    }
+    memcpy(f->out, y, sizeof y);
+    f->out_steps = steps;
+    return 0;
+}
+
 int fs_fast_step(void *handle, double h)
 {
     fs_fast *f = (fs_fast *)handle;
-    if (!f || !f->ready || !f->model || !f->st || !f->a || !f->save || f->M != f->model->M)
+    if (!fast_ok(f) || !f->save)
         return -1;
     double dt = h / f->dt_unit;
     if (!(dt >= 0.0) || !isfinite(dt))
@@ -243,36 +267,32 @@ int fs_fast_step(void *handle, double h)
     const size_t sbytes = sizeof(fs_state), abytes = sizeof(double) * (size_t)f->M;
     memcpy(f->save, f->st, sbytes);
     memcpy(f->save + sbytes, f->a, abytes);
-    unsigned char record = 0;
-    double rec_hF = 0.0, out[7];
-    fs_report rep;
     int r = FS_DONE;
     if (dt > 0.0) {  /* dt = 0 with check: the outputs' check alone, as the Python path */
+        unsigned char record = 0;
+        double rec_hF = 0.0, out[7];
+        fs_report rep;
         fs_run_intervals(f->model, f->cache, f->st, f->a, 1, &dt, &f->h_F, &f->h_T, &record,
                          &rec_hF, out, NULL, NULL, NULL, &rep);
         r = rep.code;
     }
-    if (r == FS_DONE && f->check) {  /* the outputs the caller would refuse the step for */
-        r = fs_outputs(f->model, f->st, f->a, f->h_F, out, &rep) ? -1 : 0;
-        for (int k = 0; k < 7 && r == 0; k++)
-            if (!isfinite(f->offset[k] + f->scale[k] * out[k]))
-                r = -1;
-    }
+    int64_t steps = f->steps + (dt > 0.0);
+    /* the outputs the caller would refuse the step for, kept for fs_fast_get */
+    if (r == FS_DONE && f->check && fast_outputs(f, steps))
+        r = -1;
     if (r != FS_DONE) {
         memcpy(f->st, f->save, sbytes);
         memcpy(f->a, f->save + sbytes, abytes);
         return r;
     }
-    if (dt > 0.0)
-        f->steps += 1;
+    f->steps = steps;
     return 0;
 }
 
 int fs_fast_get(void *handle, const unsigned int *vr, size_t n, double *reals, int *bools)
 {
     fs_fast *f = (fs_fast *)handle;
-    if (!f || !f->ready || !f->model || !f->st || !f->a || f->M != f->model->M
-        || !(reals || bools) || (n > 0 && !vr))
+    if (!fast_ok(f) || !(reals || bools) || (n > 0 && !vr))
         return -1;
     const int8_t *of = reals ? f->real_of : f->bool_of;
     if (!of)
@@ -280,19 +300,8 @@ int fs_fast_get(void *handle, const unsigned int *vr, size_t n, double *reals, i
     for (size_t i = 0; i < n; i++)  /* all of them outputs, or the full path answers */
         if (vr[i] >= (unsigned int)f->n_vr || of[vr[i]] < 0 || of[vr[i]] >= 7)
             return -1;
-    if (f->out_steps != f->steps) {
-        double y[7];
-        if (fs_outputs(f->model, f->st, f->a, f->h_F, y, NULL))
-            return -1;
-        for (int k = 0; k < 7; k++) {
-            double v = f->offset[k] != 0.0 ? f->offset[k] + f->scale[k] * y[k]
-                                           : f->scale[k] * y[k];
-            if (!isfinite(v))
-                return -1;
-            f->out[k] = v;
-        }
-        f->out_steps = f->steps;
-    }
+    if (f->out_steps != f->steps && fast_outputs(f, f->steps))
+        return -1;
     for (size_t i = 0; i < n; i++) {
         double v = f->out[of[vr[i]]];
         if (reals)
