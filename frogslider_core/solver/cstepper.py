@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 CSRC = HERE / "csrc"
 SOURCES = ("fs_law.c", "fs_coefficients.c", "fs_newton.c", "fs_stick.c", "fs_slip.c", "fs_run.c")
 HEADERS = ("fs_stepper.h", "fs_internal.h")
-API_VERSION = 2
+API_VERSION = 3
 KMAX = 8
 
 # fs_report.code
@@ -235,6 +235,9 @@ def _prototypes(lib) -> None:
         POINTER(c_ubyte), _PD, _PD, POINTER(FsResume), POINTER(FsState), _PD, POINTER(FsReport)]
     lib.fs_run_intervals.restype = c_int64
     lib.run_intervals_raw = unconverted(lib.fs_run_intervals, c_int64)
+    lib.fs_run_dense.argtypes = lib.fs_run_intervals.argtypes
+    lib.fs_run_dense.restype = c_int64
+    lib.run_dense_raw = unconverted(lib.fs_run_dense, c_int64)
     lib.fs_outputs.argtypes = [POINTER(FsModel), POINTER(FsState), _PD, c_double, _PD,
                                POINTER(FsReport)]
     lib.fs_outputs.restype = c_int

@@ -17,7 +17,12 @@ class SolverOptions:
     these (a lean scene that asks for zdot and p needs a few dozen modes, not hundreds);
     tail: the truncated modes' dynamics as tail states (model.thermal_tail) when theta(1) or
     theta(0) is wanted; False keeps the quasi-static tail (for comparison: it needs thousands of
-    modes for theta(1) at tight tolerances)."""
+    modes for theta(1) at tight tolerances);
+    dense_output: ``advance_batch`` runs consecutive intervals with equal inputs as one, and the
+    outputs between are the method's solution at their times (csrc fs_run_dense), so an output
+    grid finer than the steps tol allows does not cut them: the error then follows tol. False
+    (default): every interval ends a step, as a loop of ``advance`` calls (an FMU's doSteps) —
+    more accurate than tol where the grid is finer than the steps, for about the same work."""
 
     tol: float = 1e-6
     n_modes: int | None = None
@@ -28,6 +33,7 @@ class SolverOptions:
     max_events: int = 10_000
     outputs: tuple = OUTPUTS
     tail: bool = True
+    dense_output: bool = False
 
     def __post_init__(self):
         unknown = [o for o in self.outputs if o not in OUTPUTS]
@@ -42,6 +48,9 @@ class SolverOptions:
             raise ValueError(f"n_modes must be an integer in [1, 20000], got n_modes = {self.n_modes!r}")
         if not isinstance(self.tail, bool):
             raise ValueError(f"tail must be true or false, got tail = {self.tail!r}")
+        if not isinstance(self.dense_output, bool):
+            raise ValueError(f"dense_output must be true or false, got dense_output = "
+                             f"{self.dense_output!r}")
         check_positive("p_max", self.p_max)
         if int(self.max_steps) < 1 or int(self.max_events) < 1:
             raise ValueError("max_steps and max_events must be >= 1")

@@ -338,7 +338,9 @@ class FrogSlider:
 
         The same steps as the loop of ``advance`` calls, in one call of the C stepper. On an
         error, the state is that after the last completed interval; the exception says which
-        interval failed.
+        interval failed. With ``options.dense_output``, consecutive intervals with equal inputs
+        run as one (their outputs from the steps that pass them: csrc fs_run_dense); an error
+        then leaves the state at the start of the failed run of equal inputs.
         """
         dt = np.array(dt, dtype=float, ndmin=1)
         n = dt.size
@@ -381,7 +383,9 @@ class FrogSlider:
             p_dt, p_hF, p_hT, p_rhF, p_rec = ptrs
             model, st, a = self._ptrs()
             # unconverted (cstepper.unconverted): every argument a ctypes object of its type
-            done = self._lib.run_intervals_raw(
+            run = self._lib.run_dense_raw if batch and self.options.dense_output else \
+                self._lib.run_intervals_raw
+            done = run(
                 model, self._cache.vptr, st, a, ctypes.c_int64(n - i), p_dt, p_hF, p_hT, p_rec,
                 p_rhF,
                 ctypes.cast(rows.ctypes.data + row * _ROW, cstepper._PD) if row else

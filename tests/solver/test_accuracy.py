@@ -42,3 +42,16 @@ def test_tight_tolerance_reaches_the_reference_floor(scene_and_reference):
     scene.tol = 1e-6
     for k in SIGNALS:
         assert rel_err(r[k], ref[k]) <= 3e-8, k
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-7])
+def test_dense_output_is_within_tol_of_the_reference(scene_and_reference, tol):
+    """With dense output (the output grid does not cut the steps) the error stays below tol
+    against the method of lines, and the stick/slip flags are the reference's."""
+    scene, ref = scene_and_reference
+    scene.tol = tol
+    r = simulate(scene, slider=scene.make_slider(dense_output=True))
+    scene.tol = 1e-6
+    for k in SIGNALS:
+        assert rel_err(r[k], ref[k]) <= tol, k
+    assert np.array_equal(r["stuck"].astype(bool), np.asarray(ref["stuck"], bool))

@@ -129,7 +129,9 @@ fs_cache *fs_cache_new(int K, int M, int C)
     c->wa = (double *)malloc(sizeof(double) * M);
     c->work = (double *)malloc(sizeof(double) * M);
     c->bufa = (double *)malloc(sizeof(double) * 4 * M);
-    if (!(c->ck && c->used && c->cE && c->cWpE && c->cB && c->cCW && c->wa && c->work && c->bufa)) {
+    c->wd = (double *)malloc(sizeof(double) * 2 * M);
+    if (!(c->ck && c->used && c->cE && c->cWpE && c->cB && c->cCW && c->wa && c->work && c->bufa
+          && c->wd)) {
         fs_cache_free(c);
         return NULL;
     }
@@ -150,5 +152,6 @@ void fs_cache_free(fs_cache *c)
     free(c->wa);
     free(c->work);
     free(c->bufa);
+    free(c->wd);
     free(c);
 }

@@ -45,6 +45,7 @@ struct fs_cache {
     double *wa;     /* M: the work copy of a */
     double *work;   /* M */
     double *bufa;   /* 4 x M: full, mid, half, scratch */
+    double *wd;     /* 2 x M: fs_run_dense's phase start and its output state */
     double bufr[4][RES_LEN];
     /* Newton's guess weights of the two half steps (fs_slip.c half_weights); gw_ok: computed */
     double gw[2][FS_KMAX * (FS_KMAX + 1)];
@@ -61,6 +62,13 @@ typedef struct {
      * error, for the predictive step-size control (fs_slip.c); h_acc = 0: none. Kept only
      * within one interval, so a state saved between intervals restarts the same way */
     double h_acc, err_acc;
+    /* the last slip step, for the dense output (fs_slip_at): the length of its full solve
+     * (bufr[FULL]; 0: none), and halved = 1 when it was accepted as two halves (bufa/bufr[MID]
+     * the first one's end, bufr[HALF] the second) */
+    double h_full;
+    int halved;
+    int second;        /* the buffer of the second half (HALF, or SCR for a located stop) */
+    int dense;         /* in a run of fs_run_dense's: a stop's step is solved as two halves */
 } fs_ctx;
 
 /* exp(z), with 0 straight away where it underflows to 0 anyway (z < -745.13): libm's
@@ -137,9 +145,14 @@ FS_HIDDEN int fs_advance_open(fs_state *st, double *a, double remaining, double 
                               double xtol, const fs_model *md, double *work, double *scan);
 FS_HIDDEN int fs_advance_stuck(fs_state *st, double *a, double remaining, double h_F, double hT,
                                double xtol, const fs_model *md, double *work, double *scan);
+FS_HIDDEN void fs_closed_at(const fs_state *s0, const double *a0, double s, double h_F,
+                            double hT, const fs_model *md, fs_state *st, double *a_out);
 
 /* fs_slip.c: returns a bail code; *event, *nsolves */
 FS_HIDDEN int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
                               double xtol, fs_ctx *ctx, int *event, int64_t *nsolves);
+/* the slip from (st, a) over hp (inside the slip step just taken from there): a_out, *z, *u */
+FS_HIDDEN int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, double hT,
+                         fs_ctx *ctx, double *a_out, double *z_out, double *u_out);
 
 #endif

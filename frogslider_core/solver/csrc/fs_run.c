@@ -160,11 +160,157 @@ static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT
     return 0;
 }
 
-int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, double *a, int64_t n,
-                         const double *dts, const double *hFs, const double *hTs,
-                         const unsigned char *record, const double *rec_hF, double *out,
-                         const fs_resume *resume, fs_state *st_start, double *a_start,
-                         fs_report *rep)
+/* the outputs at (st, a) at time t as after an interval with inputs h_F, hT (fs_run_dense's
+ * outputs inside a run of equal inputs): the state finite, then the outputs of SPEC §9 */
+static int record_at(const fs_model *md, const fs_state *st, const double *a, double t,
+                     double h_F, double hT, double rec_hF, double *row, fs_report *dg)
+{
+    fs_state o = *st;
+    o.t = t;
+    o.h_F = h_F;
+    o.h_T = hT;
+    dg->t = t;
+    if (!state_finite(&o, a, md->M))
+        return FS_BAIL_NONFINITE;
+    return outputs(md, &o, a, rec_hF, row, dg);
+}
+
+/* The phase that ran from (s0, a0) (0 stuck, 1 open, 2 slip) over hp instead: *st, a_out */
+static int phase_at(int phase, const fs_state *s0, const double *a0, double hp, double h_F,
+                    double hT, fs_ctx *ctx, fs_state *st, double *a_out)
+{
+    if (phase < 2) {
+        fs_closed_at(s0, a0, hp, h_F, hT, ctx->m, st, a_out);
+        return 0;
+    }
+    *st = *s0;
+    return fs_slip_at(s0, a0, hp, h_F, hT, ctx, a_out, &st->z, &st->u);
+}
+
+/* Intervals i..j (dts > 0, equal inputs) as one held-input run (fs_run_dense): the phases
+ * run from ws/wa to the end of j as run_one runs one interval, so the intervals' ends do not cut
+ * the steps. A recorded interval k < j gets the outputs at its end T_k: at a phase step's end
+ * when T_k is there (within the events' xtol), else those of the same phase from the step's
+ * start over T_k - t0 (phase_at: the closed form while stuck or open, one collocation solve
+ * while slipping). The end of j is the run's end; its outputs are the caller's, as after any
+ * interval. The caps count per interval begun. *k_io: in the interval running (on a bail: the
+ * first whose outputs are not written, T_k its end); *row_io: the rows written. */
+static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_first,
+                     const double *dts, double h_F, double hT, const unsigned char *record,
+                     const double *rec_hF, double *out, int64_t *row_io, fs_ctx *ctx,
+                     int64_t *steps_io, int64_t *events_io, int64_t *k_io, double *T_io)
+{
+    const fs_model *md = ctx->m;
+    const size_t abytes = sizeof(double) * (size_t)md->M;
+    double *a0 = ctx->c->wd, *ad = ctx->c->wd + md->M;
+    double t_end = T_first;
+    for (int64_t q = i + 1; q <= j; q++)
+        t_end += dts[q];  /* the sum the interval loop makes (its t is each end exactly) */
+    double xtol = 8.0 * 2.220446049250313e-16 * MAX_KEEP_FIRST(1.0, fabs(t_end));
+    int64_t steps = *steps_io, events = *events_io, k = i, row = *row_io;
+    double T = T_first;
+    int r = 0;
+    ctx->h_acc = 0.0;
+    int done = 0;
+    while (!done) {
+        fs_state s0 = *ws;
+        int phase = -1, ev = 0;
+        double remaining = t_end - ws->t;
+        if (!(ws->t < t_end) || remaining <= xtol) {
+            ws->t = t_end;  /* the outputs left before the end are there (below) */
+            done = 1;
+        } else {
+            memcpy(a0, wa, abytes);
+            ctx->diag->t = ws->t;
+            ctx->jump = steps == 0 && ws->h_T != hT;
+            if (ws->stuck != 0) {
+                phase = 0;
+                ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
+                                      ctx->c->bufa);
+                steps += 1;
+                ctx->h_acc = 0.0;
+            } else if (fs_contact_open(wa, hT, md)) {
+                phase = 1;
+                ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
+                                     ctx->c->bufa);
+                steps += 1;
+                ctx->h_acc = 0.0;
+            } else {
+                int64_t ns = 0;
+                phase = 2;
+                r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);
+                if (r != 0)
+                    break;
+                steps += ns;
+                if (ev)
+                    ctx->h_acc = 0.0;
+            }
+        }
+        /* the outputs this step passed */
+        int64_t k_step = k, row_step = row;
+        double T_step = T;
+        while (k < j && (done || T <= ws->t)) {
+            if (record[k]) {
+                const fs_state *src = ws;
+                const double *sa = wa;
+                fs_state tmp;
+                if (phase >= 0 && T < ws->t - xtol) {
+                    if (T - s0.t <= xtol) {
+                        src = &s0;
+                        sa = a0;
+                    } else {
+                        r = phase_at(phase, &s0, a0, T - s0.t, h_F, hT, ctx, &tmp, ad);
+                        src = &tmp;
+                        sa = ad;
+                    }
+                }
+                if (r == 0)
+                    r = record_at(md, src, sa, T, h_F, hT, rec_hF[k], out + 7 * row, ctx->diag);
+                if (r != 0) {  /* the failure point is the step's start: its outputs again */
+                    *ws = s0;
+                    memcpy(wa, a0, abytes);
+                    k = k_step;
+                    row = row_step;
+                    T = T_step;
+                    break;
+                }
+                row += 1;
+            }
+            k += 1;
+            T += dts[k];
+        }
+        if (r != 0)
+            break;
+        if (ev) {
+            events += 1;
+            ws->n_events += 1;
+        }
+        if (steps > md->max_steps * (k - i + 1)) {
+            r = FS_BAIL_STEPS;
+            break;
+        }
+        if (events > md->max_events * (k - i + 1)) {
+            r = FS_BAIL_EVENTS;
+            break;
+        }
+    }
+    *steps_io = steps;
+    *events_io = events;
+    *k_io = k;
+    *T_io = T;
+    *row_io = row;
+    if (r != 0)
+        return r;
+    ws->t = t_end;
+    ws->n_steps += steps;
+    return 0;
+}
+
+static int64_t run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, double *a,
+                             int64_t n, const double *dts, const double *hFs, const double *hTs,
+                             const unsigned char *record, const double *rec_hF, double *out,
+                             const fs_resume *resume, fs_state *st_start, double *a_start,
+                             fs_report *rep, int dense)
 {
     fs_report local;
     fs_report *dg = rep ? rep : &local;
@@ -176,7 +322,7 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
     }
     const int M = md->M;
     const size_t abytes = sizeof(double) * (size_t)M;
-    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0};
+    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0, 0.0, 0, 0, 0};
     double *wa = cache->wa;
     int64_t row = 0;
     for (int64_t i = 0; i < n; i++) {
@@ -187,24 +333,40 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
         double t_end = resumed ? resume->t_end : ws.t + dts[i];
         int64_t steps = resumed ? resume->steps : 0;
         int64_t events = resumed ? resume->events : 0;
-        if (dts[i] > 0.0 || resumed) {
+        int64_t j = i;  /* the last interval of this run of held inputs */
+        if (dense && (dts[i] > 0.0 || resumed))
+            while (j + 1 < n && dts[j + 1] > 0.0 && hFs[j + 1] == hFs[i] && hTs[j + 1] == hTs[i])
+                j++;
+        int64_t failed = i;
+        if (j > i) {
+            int64_t k;
+            double T;
+            ctx.dense = 1;
+            r = run_group(&ws, wa, i, j, t_end, dts, hFs[i], hTs[i], record, rec_hF, out, &row,
+                          &ctx, &steps, &events, &k, &T);
+            ctx.dense = 0;
+            if (r != 0) {
+                failed = k;
+                t_end = T;
+            }
+        } else if (dts[i] > 0.0 || resumed) {
             r = run_one(&ws, wa, t_end, hFs[i], hTs[i], &ctx, &steps, &events);
-            if (r == 0) {
-                ws.h_F = hFs[i];
-                ws.h_T = hTs[i];
-                if (!state_finite(&ws, wa, M)) {  /* e.g. h_T = 1e308: Bi h_T overflows */
-                    dg->t = ws.t;
-                    r = FS_BAIL_NONFINITE;
-                }
+        }
+        if ((dts[i] > 0.0 || resumed) && r == 0) {
+            ws.h_F = hFs[j];
+            ws.h_T = hTs[j];
+            if (!state_finite(&ws, wa, M)) {  /* e.g. h_T = 1e308: Bi h_T overflows */
+                dg->t = ws.t;
+                r = FS_BAIL_NONFINITE;
             }
         }
-        if (r == 0 && record[i]) {
+        if (r == 0 && record[j]) {
             dg->t = ws.t;
-            r = outputs(md, &ws, wa, rec_hF[i], out + 7 * row, dg);
+            r = outputs(md, &ws, wa, rec_hF[j], out + 7 * row, dg);
         }
         if (r != 0) {
             dg->code = r;
-            dg->interval = i;
+            dg->interval = failed;
             dg->rows = row;
             dg->t_end = t_end;
             dg->steps = steps;
@@ -217,17 +379,38 @@ int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, doub
                 *st = ws;
                 memcpy(a, wa, abytes);
             }
-            return i;
+            return failed;
         }
         *st = ws;
         memcpy(a, wa, abytes);
-        if (record[i])
+        if (record[j])
             row += 1;
+        i = j;
     }
     dg->code = FS_DONE;
     dg->interval = n;
     dg->rows = row;
     return n;
+}
+
+int64_t fs_run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, double *a, int64_t n,
+                         const double *dts, const double *hFs, const double *hTs,
+                         const unsigned char *record, const double *rec_hF, double *out,
+                         const fs_resume *resume, fs_state *st_start, double *a_start,
+                         fs_report *rep)
+{
+    return run_intervals(md, cache, st, a, n, dts, hFs, hTs, record, rec_hF, out, resume,
+                         st_start, a_start, rep, 0);
+}
+
+int64_t fs_run_dense(const fs_model *md, fs_cache *cache, fs_state *st, double *a, int64_t n,
+                     const double *dts, const double *hFs, const double *hTs,
+                     const unsigned char *record, const double *rec_hF, double *out,
+                     const fs_resume *resume, fs_state *st_start, double *a_start,
+                     fs_report *rep)
+{
+    return run_intervals(md, cache, st, a, n, dts, hFs, hTs, record, rec_hF, out, resume,
+                         st_start, a_start, rep, 1);
 }
 
 /* a handle that points at a model and a state of its size */

@@ -166,6 +166,40 @@ static const double *half_weights(const fs_model *md, fs_cache *c, int second)
     fs_solve((hh), (a0_), (z0_), (u0_), (g0_), (f0_), (guess_), drive, hT, d, ctx, (ba), (br), \
              &gain)
 
+/* The stop's solves over hh (guesses from the full solve of length h): one solve into SCR, or
+ * with dense output (ctx->dense) two halves, into MID and SCR. A dense run's slip steps are
+ * not cut at the output times, so the step a stop ends can be as long as tol allows, and a
+ * single solve of it carries the full solve's error (~2^(2K-1) x the accepted halves', and it
+ * sets the state the stuck phase after the stop starts from); the halves are as accurate as
+ * every other step's. Returns the solve's result (SOLVE_*). */
+static int locate_solve(double hh, double h, const double *a, double z0, double u0, double sg,
+                        double sf, double drive, double hT, double d, fs_ctx *ctx,
+                        double *gain_out)
+{
+    const fs_model *md = ctx->m;
+    fs_cache *c = ctx->c;
+    const int K = md->K, M = md->M;
+    double gs[2 * FS_KMAX], gain = 0.0;
+    double *bm = c->bufa + (size_t)MID * M, *bs = c->bufa + (size_t)SCR * M;
+    int r;
+    if (!ctx->dense) {
+        guess_from(c->bufr[FULL], u0, sg, hh / h, 0.0, md, gs);
+        r = SOLVE(hh, a, z0, u0, sg, sf, gs, bs, c->bufr[SCR]);
+    } else {
+        guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.0, md, gs);
+        r = SOLVE(0.5 * hh, a, z0, u0, sg, sf, gs, bm, c->bufr[MID]);
+        if (r == SOLVE_OK) {
+            const double *rm = c->bufr[MID];
+            guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.5 * hh / h, md, gs);
+            r = SOLVE(0.5 * hh, bm, rm[0], rm[K], rm[2 * K], rm[4 * K], gs, bs, c->bufr[SCR]);
+        }
+    }
+    *gain_out = gain;
+    return r;
+}
+
+#define LOCATE_SOLVE(hh) locate_solve((hh), h, a, z0, u0, sg, sf, drive, hT, d, ctx, &gain)
+
 int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
                     double xtol, fs_ctx *ctx, int *event_out, int64_t *nsolves)
 {
@@ -186,6 +220,8 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double drive = d * md->m0 * h_F;
     double z0 = st->z, u0 = st->u;
     double f0;
+    ctx->h_full = 0.0;
+    ctx->halved = 0;
     dg->u = u0;
     dg->direction = d;
     if (fs_law_eval(&md->law, u0, &f0, NULL))
@@ -290,6 +326,9 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         st->trusted_hF = h_F;
         st->trusted_hT = hT;
     }
+    ctx->h_full = h;  /* bufr[FULL]: the full solve of this length (fs_slip_at) */
+    ctx->halved = sol == HALF;
+    ctx->second = HALF;
     double u1 = bufr[sol][K];
     int event = u1 < 0.0;
     double h_neg = h;
@@ -317,8 +356,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         if (!(lo < guess && guess < hi))
             guess = 0.5 * (lo + hi);
         for (int it = 0; it < 200; it++) {
-            guess_from(bufr[FULL], u0, sg, guess / h, 0.0, md, gs);
-            r = SOLVE(guess, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
+            r = LOCATE_SOLVE(guess);
             if ((bail = solve_bail(r, ctx, guess, gain)))
                 return bail;
             if (r == SOLVE_FAILED) {
@@ -343,8 +381,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
                 } else {
                     nxt = guess;
                 }
-                guess_from(bufr[FULL], u0, sg, nxt / h, 0.0, md, gs);
-                r = SOLVE(nxt, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
+                r = LOCATE_SOLVE(nxt);
                 if ((bail = solve_bail(r, ctx, nxt, gain)))
                     return bail;
                 if (r == SOLVE_FAILED)
@@ -355,6 +392,11 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             guess = nxt;
         }
         if (!failed) {
+            if (ctx->dense) {  /* the step is now the located one's two halves */
+                ctx->h_full = guess;
+                ctx->halved = 1;
+                ctx->second = SCR;
+            }
             h = guess;
             res = SCR;
         }
@@ -403,5 +445,70 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     }
     *event_out = event;
     *nsolves = n;
+    return 0;
+}
+
+/* Dense output inside the slip step just taken from (st, a) (fs_run_dense): one collocation
+ * solve over hp < that step. It is a step of the method (order 2K-1 at its end), not the
+ * collocation polynomial between the nodes (stage order K, ~tol there), and as accurate as the
+ * step's own halves: a step accepted as two halves goes from its start when hp <= h/2, else from
+ * the first half's end over hp - h/2, each <= a half (a single solve of the whole h would carry
+ * the 2^(2K-1) x larger error of the full solve). Newton starts from the polynomials of the solve
+ * it lies in. The slip runs on to the step's end (a stop located at or past it), so u >= 0 here:
+ * a rounding below 0 is 0. Returns 0 or a bail code (a failed solve: FS_BAIL_CONTROL). */
+int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, double hT,
+               fs_ctx *ctx, double *a_out, double *z_out, double *u_out)
+{
+    const fs_model *md = ctx->m;
+    fs_cache *c = ctx->c;
+    const int K = md->K, M = md->M;
+    double d = st->direction, drive = d * md->m0 * h_F, z0 = st->z, u0 = st->u;
+    double f0, gain = 0.0, gs[2 * FS_KMAX];
+    if (fs_law_eval(&md->law, u0, &f0, NULL)) {
+        ctx->diag->u = u0;
+        return FS_BAIL_LAW;
+    }
+    double p0 = fs_pressure(a, md->gamma * f0 * u0, hT, md);
+    if (p0 < 0.0) {
+        ctx->diag->heat_gain = md->gamma * f0 * u0;
+        return FS_BAIL_HEAT;
+    }
+    double sg = md->Bi * hT + md->gamma * f0 * u0 * p0, sf = md->eps1 * (drive - f0 * p0);
+    double half = 0.5 * ctx->h_full;
+    const double *guess = gs;
+    if (ctx->halved && hp > half) {  /* from the first half's end */
+        const double *rm = c->bufr[MID];
+        a = c->bufa + (size_t)MID * M;
+        z0 = rm[0];
+        u0 = rm[K];
+        sg = rm[2 * K];
+        sf = rm[4 * K];
+        hp -= half;
+        guess_from(c->bufr[ctx->second], u0, sg, hp / half, 0.0, md, gs);
+    } else if (ctx->halved) {
+        guess_from(c->bufr[MID], u0, sg, hp / half, 0.0, md, gs);
+    } else if (ctx->h_full > 0.0) {
+        guess_from(c->bufr[FULL], u0, sg, hp / ctx->h_full, 0.0, md, gs);
+    } else {
+        guess = NULL;
+    }
+    int into = ctx->second == SCR ? HALF : SCR;  /* not the solve it starts from */
+    double *ba = c->bufa + (size_t)into * M, *br = c->bufr[into];
+    int r = SOLVE(hp, a, z0, u0, sg, sf, guess, ba, br);
+    int bail = solve_bail(r, ctx, hp, gain);
+    if (!bail && r == SOLVE_FAILED && guess) {  /* from the start values, as a trusted step */
+        r = SOLVE(hp, a, z0, u0, sg, sf, NULL, ba, br);
+        bail = solve_bail(r, ctx, hp, gain);
+    }
+    if (bail)
+        return bail;
+    if (r != SOLVE_OK) {
+        ctx->diag->h = hp;
+        return FS_BAIL_CONTROL;
+    }
+    for (int m = 0; m < M; m++)
+        a_out[m] = ba[m];
+    *z_out = br[0];
+    *u_out = br[K] > 0.0 ? br[K] : 0.0;
     return 0;
 }

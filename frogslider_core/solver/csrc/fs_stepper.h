@@ -30,7 +30,7 @@
 extern "C" {
 #endif
 
-#define FS_API_VERSION 2
+#define FS_API_VERSION 3
 #define FS_KMAX 8          /* most Radau stages supported */
 
 /* result / bail codes (fs_report.code) */
@@ -133,6 +133,20 @@ FS_API int64_t fs_run_intervals(const fs_model *model, fs_cache *cache, fs_state
                                 const double *hTs, const unsigned char *record,
                                 const double *rec_hF, double *out, const fs_resume *resume,
                                 fs_state *st_start, double *a_start, fs_report *rep);
+
+/* fs_run_intervals with dense output: consecutive intervals with dts > 0 and equal inputs run
+ * as one held-input interval, and the outputs of those inside it are the phase's own solution
+ * at their end times (a step of the method from the start of the step that passes them), so
+ * the output grid does not cut the steps. An interval alone (inputs that change every interval,
+ * a single advance) takes the same steps as fs_run_intervals. On a bail: rep->interval is the
+ * interval in which it happened (the rows before it written); st/a are the state at the start
+ * of its run of equal inputs, or for FS_BAIL_HEAT / FS_BAIL_COLLAPSE the failure point (a step's
+ * start), resumed as fs_run_intervals' (rep->t_end: the end of that interval). */
+FS_API int64_t fs_run_dense(const fs_model *model, fs_cache *cache, fs_state *st, double *a,
+                            int64_t n, const double *dts, const double *hFs, const double *hTs,
+                            const unsigned char *record, const double *rec_hF, double *out,
+                            const fs_resume *resume, fs_state *st_start, double *a_start,
+                            fs_report *rep);
 
 /* the seven outputs at the state (st, a) with the direct-feedthrough input h_F; returns FS_DONE
  * or a bail code (FS_BAIL_PRESSURE, FS_BAIL_LAW); rep may be NULL */

@@ -200,3 +200,19 @@ int fs_advance_open(fs_state *st, double *a, double remaining, double h_F, doubl
         st->direction = fs_slip_direction(m0_hF, -d);
     return 1;
 }
+
+/* Dense output inside a closed-form phase step just taken from (s0, a0) (fs_run_dense): the
+ * closed form at s (stuck: the modes; open: the modes and the drive alone's z, u), with no scan,
+ * since the step found no crossing before its end. */
+void fs_closed_at(const fs_state *s0, const double *a0, double s, double h_F, double hT,
+                  const fs_model *md, fs_state *st, double *a_out)
+{
+    *st = *s0;
+    stuck_a(a0, s, hT, md, a_out);
+    st->t += s;
+    if (s0->stuck)
+        return;
+    const double d = s0->direction, u0 = s0->u, acc = md->eps1 * (d * md->m0 * h_F);
+    st->z += d * (u0 * s + 0.5 * acc * s * s);
+    st->u = MAX_KEEP_FIRST(0.0, u0 + acc * s);
+}

@@ -33,6 +33,7 @@ import numpy as np
 from ...scene import Scene, output_grid, simulate
 from .common import Config, pin_blas_threads, timed, rel_errors, fmt, Log, _git_state, _kernel_state, mol_family
 from .fmus import run_fmu_child
+from .plots import DENSE
 from .report import analyse, print_summary, target_lines, write_report  # noqa: F401 (API)
 
 
@@ -179,6 +180,13 @@ def run(out_dir, cfg: Config | None = None, verbose: bool = True) -> dict:
         sc = replace(scene, tol=tol, dt=cfg.coarse_dt)
         measure(f"core, outputs every {cfg.coarse_dt:g}", "tol", tol, lambda: simulate(sc),
                 lambda r: r.values, core_stats, against=coarse)
+
+    # --- the core with dense output (SolverOptions.dense_output): outputs every 0.05 that do not
+    # cut its steps (issue 18's err~tol target is measured on it)
+    for tol in cfg.core_tols:
+        sc = replace(scene, tol=tol)
+        measure(DENSE, "tol", tol, lambda: simulate(sc, slider=sc.make_slider(dense_output=True)),
+                lambda r: r.values, core_stats)
 
     # --- the same on the numpy reference of the stepper (baselines.numpy_stepper) ---------------
     from ...baselines.numpy_stepper import NumpyFrogSlider

@@ -33,6 +33,7 @@ def _style(fam):
 
 
 COARSE = "core, outputs every"
+DENSE = "core, dense output"  # outputs every 0.05 that do not cut the steps
 
 
 def plot_err_vs_tol(R: dict, path: Path) -> None:
@@ -41,12 +42,13 @@ def plot_err_vs_tol(R: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 5.5))
     tols = []
     for fam in dict.fromkeys(r["family"] for r in R["rows"]):
-        if not (fam in ("core", "core lean (zdot, p only)") or fam.startswith(COARSE)):
+        if not (fam in ("core", "core lean (zdot, p only)", DENSE) or fam.startswith(COARSE)):
             continue
         fr = [r for r in _family(R, fam) if math.isfinite(r.get("err", math.inf))]
         if not fr:
             continue
-        c, mk, ls = _style(fam) if not fam.startswith(COARSE) else ("C6", "s", "-.")
+        c, mk, ls = (("C6", "s", "-.") if fam.startswith(COARSE) else ("C9", "D", "-")
+                     if fam == DENSE else _style(fam))
         ax.plot([r["value"] for r in fr], [max(r["err"], 1e-16) for r in fr], color=c,
                 marker=mk, ls=ls, label=fam)
         tols += [r["value"] for r in fr]

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from .common import Config, slope, fmt, md_table, text_table, _jsonable, mol_family, _family, _neg
-from .plots import COARSE, plot_err_vs_tol, plot_work_precision, plot_scaling
+from .plots import COARSE, DENSE, plot_err_vs_tol, plot_work_precision, plot_scaling
 
 
 # ------------------------------------------------------------------------------ report
@@ -216,15 +216,23 @@ def analyse(R: dict, cfg: Config) -> None:
                            f"outputs)", ok=None if ratio is None else ratio >= 50.0, ratio=ratio,
                       detail="the cheapest run of each family that reaches the level (table "
                              "'Equal accuracy')" if ratio is not None else "level not reached"))
-    prop = _slope_window(core_rows)
-    if len(prop) >= 2:
+    # tolerance proportionality: on the dense-output run, whose steps the 0.05 grid does not
+    # cut (the cut run's error sits below tol at loose tol, set by the grid: shown beside it)
+    for fam, target in ((DENSE, True), ("core", False)):
+        prop = _slope_window(_family(R, fam))
+        if len(prop) < 2:
+            continue
         k = slope([r["value"] for r in prop], [r["err"] for r in prop])
         worst = max(prop, key=lambda r: r["err"] / r["value"])
-        T.append(dict(name="err <= tol for tol 1e-4..1e-10 with an err~tol slope >= 0.9",
-                      ok=worst["err"] <= worst["value"] and k is not None and k >= 0.9,
-                      ratio=k, detail=f"largest err/tol {worst['err'] / worst['value']:.2g} (tol "
-                                      f"{worst['value']:g}); slope {fmt(k, 3)} over "
-                                      f"{len(prop)} tolerances"))
+        ok = worst["err"] <= worst["value"] and k is not None and k >= 0.9
+        T.append(dict(name="err <= tol for tol 1e-4..1e-10 with an err~tol slope >= 0.9 ("
+                      + ("dense output, outputs every 0.05)" if target else
+                         "default run, every output ending a step: not the target's run)"),
+                      ok=ok if target else None, ratio=k,
+                      detail=f"largest err/tol {worst['err'] / worst['value']:.2g} (tol "
+                             f"{worst['value']:g}); slope {fmt(k, 3)} over {len(prop)} "
+                             f"tolerances" + ("" if target else f" ({'meets' if ok else 'fails'}"
+                                              " the criteria)")))
     tight = [r for r in core_rows if r["value"] == 1e-10]
     if tight:
         t = tight[0]
