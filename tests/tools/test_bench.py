@@ -81,11 +81,17 @@ def test_bench_smoke_writes_the_report(tmp_path):
     lines = bench.target_lines(R)
     assert any("SI default plate" in ln for ln in lines)
     # five, then issue 18's: the speed-up at each of the 4 error levels, err <= tol with the
-    # err~tol slope (the smoke config has no tol 1e-10 run, so no mode-count line)
-    assert len(lines) == 10 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
+    # err~tol slope on the dense-output run (the target) and on the default run (n/a, shown
+    # beside it); the smoke config has no tol 1e-10 run, so no mode-count line
+    assert len(lines) == 11 and all(ln.split(":")[0].strip() in ("PASS", "FAIL", "n/a")
                                     for ln in lines)
     assert sum("the fastest baseline at equal accuracy" in ln for ln in lines) == 4
-    assert any("err~tol slope" in ln for ln in lines)
+    slope_lines = [ln for ln in lines if "err~tol slope" in ln]
+    assert len(slope_lines) == 2 and "dense output" in slope_lines[0]
+    assert slope_lines[1].startswith("n/a")
+    dense = [r for r in R["rows"] if r["family"] == "core, dense output"]
+    assert dense and all(r["n_steps"] <= c["n_steps"] for r, c in zip(dense, (
+        r for r in R["rows"] if r["family"] == "core")))
     assert R["reference"]["cross"]["err"] < 1e-6
     # the slope diagnosis: outputs every 1, so the 0.05 grid does not cut the steps (fewer
     # steps at the loose tol), its error taken on its own points; it has its own plot
