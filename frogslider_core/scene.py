@@ -3,7 +3,9 @@
 Inputs are constants, piecewise-constant tables [[tau_0, v_0], [tau_1, v_1], ...] (value v_i from
 tau_i on; before tau_0 the value is 0, as h_T(0-) = 0 in SPEC §3) or callables of tau, which are
 held constant over each output interval (zero-order hold, as a co-simulation master would).
-Scenes load from TOML files (stdlib ``tomllib``).
+Scenes load from TOML files (stdlib ``tomllib``). ``dense_output = true`` runs each stretch of
+constant inputs as one, its outputs from the steps that pass them (``SolverOptions.dense_output``:
+the error then follows tol; by default every output interval ends a step, as an FMU's doSteps).
 
 SI scenes. A ``[parameters_si]`` table (instead of ``[parameters]``) gives the plate in SI units:
 the ``model.si.PlateSI`` names of SPEC §10 (L, E, nu, alpha_th, k_th, a_th, h_c, M, A, T_ref, f_c,
@@ -110,6 +112,7 @@ class Scene:
     friction: dict | None = None
     name: str = "scene"
     si: PlateSI | None = None       # the SI plate an SI scene was mapped from (``Result.to_si``)
+    dense_output: bool = False      # SolverOptions.dense_output: the grid does not cut the steps
 
     def __post_init__(self):
         self.t_end = check_positive("t_end", self.t_end)
@@ -128,13 +131,16 @@ class Scene:
         if unknown:
             raise ValueError(f"unknown output(s) {unknown}; known: {list(OUTPUTS)}")
         self.outputs = tuple(self.outputs)
+        if not isinstance(self.dense_output, bool):
+            raise ValueError(f"dense_output must be true or false, got {self.dense_output!r}")
 
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
         d = dict(d)
         if "parameters_si" in d:
             return cls._from_si_dict(d)
-        known = {"name", "t_end", "dt", "tol", "outputs", "parameters", "inputs", "friction"}
+        known = {"name", "t_end", "dt", "tol", "outputs", "parameters", "inputs", "friction",
+                 "dense_output"}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"scene: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -149,7 +155,7 @@ class Scene:
     def _from_si_dict(cls, d: dict) -> "Scene":
         """An SI scene (see the module docstring), mapped through ``PlateSI``."""
         known = {"name", "t_end_s", "dt_s", "tol", "outputs", "parameters_si", "inputs",
-                 "friction"}
+                 "friction", "dense_output"}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"SI scene ([parameters_si]): unknown key(s) {sorted(unknown)}; "
@@ -193,6 +199,7 @@ class Scene:
     def make_slider(self, cls=FrogSlider, **options) -> FrogSlider:
         """The solver of this scene (``cls``: FrogSlider, or a reference stepper of baselines/)."""
         law = make_law(self.friction) if self.friction is not None else None
+        options = {"dense_output": self.dense_output, **options}
         return cls(self.params, law=law,
                    options=SolverOptions(tol=self.tol, outputs=self.outputs, **options))
 

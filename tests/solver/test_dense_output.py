@@ -132,3 +132,15 @@ def test_the_work_caps_count_per_interval(dense):
 def test_the_option_is_checked():
     with pytest.raises(ValueError, match="dense_output"):
         SolverOptions(dense_output=1)
+
+
+def test_a_scene_asks_for_it():
+    """``dense_output = true`` in a scene: simulate runs it dense (the scene's error then follows
+    its tol); a wrong value is named"""
+    from frogslider_core.scene import Scene, simulate
+    d = dict(name="dense", tol=1e-4, dense_output=True, parameters={"eps1": 800.0})
+    r = simulate(Scene.from_dict(d))
+    cut = simulate(Scene.from_dict({**d, "dense_output": False}))
+    assert r.stats["n_steps"] < cut.stats["n_steps"] / 4
+    with pytest.raises(ValueError, match="dense_output"):
+        Scene.from_dict({**d, "dense_output": "yes"})
