@@ -99,67 +99,6 @@ static int state_finite(const fs_state *s, const double *a, int M)
     return isfinite(acc);
 }
 
-/* One held-input interval: the phases in turn until t_end, from ws/wa with the steps and
- * events already counted; returns 0 or a bail code (*steps, *events: the counts at the end) */
-static int run_one(fs_state *ws, double *wa, double t_end, double h_F, double hT, fs_ctx *ctx,
-                   int64_t *steps_io, int64_t *events_io)
-{
-    const fs_model *md = ctx->m;
-    double xtol = 8.0 * 2.220446049250313e-16 * MAX_KEEP_FIRST(1.0, fabs(t_end));
-    int64_t steps = *steps_io, events = *events_io;
-    int r = 0;
-    ctx->h_acc = 0.0;
-    while (ws->t < t_end) {
-        double remaining = t_end - ws->t;
-        if (remaining <= xtol) {
-            ws->t = t_end;
-            break;
-        }
-        int ev;
-        ctx->diag->t = ws->t;
-        /* the first phase after a jump of h_T (the flux into the modes jumps): see fs_slip.c */
-        ctx->jump = steps == 0 && ws->h_T != hT;
-        if (ws->stuck != 0) {
-            ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
-                                  ctx->c->bufa);  /* the slip buffers, free while stuck */
-            steps += 1;
-            ctx->h_acc = 0.0;
-        } else if (fs_contact_open(wa, hT, md)) {
-            ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
-                                 ctx->c->bufa);
-            steps += 1;
-            ctx->h_acc = 0.0;
-        } else {
-            int64_t ns = 0;
-            r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);
-            if (r != 0)
-                break;
-            steps += ns;
-            if (ev)
-                ctx->h_acc = 0.0;
-        }
-        if (ev) {
-            events += 1;
-            ws->n_events += 1;
-        }
-        if (steps > md->max_steps) {
-            r = FS_BAIL_STEPS;
-            break;
-        }
-        if (events > md->max_events) {
-            r = FS_BAIL_EVENTS;
-            break;
-        }
-    }
-    *steps_io = steps;
-    *events_io = events;
-    if (r != 0)
-        return r;
-    ws->t = t_end;
-    ws->n_steps += steps;
-    return 0;
-}
-
 /* the outputs at (st, a) at time t as after an interval with inputs h_F, hT (fs_run_dense's
  * outputs inside a run of equal inputs): the state finite, then the outputs of SPEC §9 */
 static int record_at(const fs_model *md, const fs_state *st, const double *a, double t,
@@ -187,9 +126,10 @@ static int phase_at(int phase, const fs_state *s0, const double *a0, double hp, 
     return fs_slip_at(s0, a0, hp, h_F, hT, ctx, a_out, &st->z, &st->u);
 }
 
-/* Intervals i..j (dts > 0, equal inputs) as one held-input run (fs_run_dense): the phases
- * run from ws/wa to the end of j as run_one runs one interval, so the intervals' ends do not cut
- * the steps. A recorded interval k < j gets the outputs at its end T_k: at a phase step's end
+/* Held-input intervals i..j (dts > 0, equal inputs; j = i: one interval ending at T_first, no
+ * other array read) as one run: the phases in turn (stuck, open, slip) from ws/wa until the end
+ * of j, with the steps and events already counted, so the intervals' ends do not cut the steps
+ * (fs_run_dense). A recorded interval k < j gets the outputs at its end T_k: at a phase step's end
  * when T_k is there (within the events' xtol), else those of the same phase from the step's
  * start over T_k - t0 (phase_at: the closed form while stuck or open, one collocation solve
  * while slipping). The end of j is the run's end; its outputs are the caller's, as after any
@@ -220,7 +160,8 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
             ws->t = t_end;  /* the outputs left before the end are there (below) */
             done = 1;
         } else {
-            memcpy(a0, wa, abytes);
+            if (k < j)  /* outputs inside the run: the step's start, for phase_at */
+                memcpy(a0, wa, abytes);
             ctx->diag->t = ws->t;
             ctx->jump = steps == 0 && ws->h_T != hT;
             if (ws->stuck != 0) {
@@ -350,7 +291,10 @@ static int64_t run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, 
                 t_end = T;
             }
         } else if (dts[i] > 0.0 || resumed) {
-            r = run_one(&ws, wa, t_end, hFs[i], hTs[i], &ctx, &steps, &events);
+            int64_t k;
+            double T;
+            r = run_group(&ws, wa, i, i, t_end, dts, hFs[i], hTs[i], record, rec_hF, out, &row,
+                          &ctx, &steps, &events, &k, &T);
         }
         if ((dts[i] > 0.0 || resumed) && r == 0) {
             ws.h_F = hFs[j];
