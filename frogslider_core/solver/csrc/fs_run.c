@@ -279,22 +279,14 @@ static int64_t run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, 
             while (j + 1 < n && dts[j + 1] > 0.0 && hFs[j + 1] == hFs[i] && hTs[j + 1] == hTs[i])
                 j++;
         int64_t failed = i;
-        if (j > i) {
-            int64_t k;
+        if (dts[i] > 0.0 || resumed) {
             double T;
-            ctx.dense = 1;
+            ctx.dense = j > i;
             r = run_group(&ws, wa, i, j, t_end, dts, hFs[i], hTs[i], record, rec_hF, out, &row,
-                          &ctx, &steps, &events, &k, &T);
+                          &ctx, &steps, &events, &failed, &T);
             ctx.dense = 0;
-            if (r != 0) {
-                failed = k;
-                t_end = T;
-            }
-        } else if (dts[i] > 0.0 || resumed) {
-            int64_t k;
-            double T;
-            r = run_group(&ws, wa, i, i, t_end, dts, hFs[i], hTs[i], record, rec_hF, out, &row,
-                          &ctx, &steps, &events, &k, &T);
+            if (r != 0)
+                t_end = T;  /* the end of the failed interval (t_end itself when j = i) */
         }
         if ((dts[i] > 0.0 || resumed) && r == 0) {
             ws.h_F = hFs[j];
