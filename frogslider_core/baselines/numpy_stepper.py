@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..model.friction import Stribeck
 from ..model.stickslip import holds_stick, slip_direction
 from ..model.thermal_modes import ThermalModes, phi_functions
 from ..solver.collocation import K, method_constants
@@ -123,6 +124,24 @@ class StepResult(NamedTuple):
     G: np.ndarray       # boundary flux g at the nodes
     P: np.ndarray       # pressure at the nodes
     F: np.ndarray       # u' at the nodes
+
+
+def approach_cap(u0: float, du0: float, v_s: float, t: float) -> float:
+    """The step a decelerating slip (u' = du0 < 0 at u0 > 0) may take once a step past its stop
+    failed (csrc/fs_slip.c approach_cap): past the stop u < 0, where the Stribeck law's
+    e^(-u/v_s) explodes and Newton fails, and the steps after such a failure would otherwise
+    grow back past it (a failure every other step). From higher up the step goes to
+    u = max(8 v_s, u0 / 10) on the linear fall u0 + du0 t; below 16 v_s it may take twice the
+    linear time to the stop. Above 1e6 v_s no cap: at most ~5 steps of u0 / 10 to the stop
+    (a v_s ~ 0 would creep up on it); none within 100x of the step-size collapse limit at t
+    either (a cap must not stall the slip, nor leave an h_next a state may not hold)."""
+    if u0 > 1e6 * v_s:
+        return math.inf
+    if u0 > 16.0 * v_s:
+        hc = (u0 - max(8.0 * v_s, 0.1 * u0)) / -du0
+    else:
+        hc = 2.0 * u0 / -du0
+    return hc if hc > 1e-12 * max(1.0, t) else math.inf
 
 
 def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y) -> np.ndarray:
@@ -324,8 +343,10 @@ class NumpyFrogSlider(FrogSlider):
         # time resolution of events: a few ulps of the clock
         xtol = 8.0 * np.finfo(float).eps * max(1.0, abs(t_end))
         steps = events = 0
-        # the last accepted slip step and its error (predictive control; csrc/fs_run.c)
+        # the last accepted slip step and its error (predictive control; csrc/fs_run.c), and
+        # whether this slip has failed a step past its stop (approach_cap)
         self._acc = (0.0, 0.0)
+        self._approach = False
         while s["t"] < t_end:
             remaining = t_end - s["t"]
             if remaining <= xtol:
@@ -334,19 +355,20 @@ class NumpyFrogSlider(FrogSlider):
             if s["stuck"]:
                 ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
                 steps += 1
-                self._acc = (0.0, 0.0)
+                self._acc, self._approach = (0.0, 0.0), False
             elif self._raw_pressure(s["a"], h_T) <= 0.0:
                 ev = self._advance_open(s, remaining, h_F, h_T, xtol)
                 steps += 1
-                self._acc = (0.0, 0.0)
+                self._acc, self._approach = (0.0, 0.0), False
             else:
                 try:  # jump: the first phase after a jump of h_T (see _error)
                     ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol,
                                                steps == 0 and s["h_T"] != h_T)
                     if ev:
-                        self._acc = (0.0, 0.0)
+                        self._acc, self._approach = (0.0, 0.0), False
                 except (_StepCollapse, HeatBeyondResolution) as e:
-                    self._acc = (0.0, 0.0)  # C resumes the interval afresh
+                    # C resumes the interval afresh
+                    self._acc, self._approach = (0.0, 0.0), False
                     if self._refine_modes_dict(s, h_T):
                         continue  # retry this slip step with twice the modes
                     if isinstance(e, HeatBeyondResolution):
@@ -483,6 +505,13 @@ class NumpyFrogSlider(FrogSlider):
         start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * LTOL_FACTOR
         h = min(s["h_next"], remaining)
+        # a decelerating slip whose step past the stop failed: its next steps are capped
+        stribeck = isinstance(self.law, Stribeck)
+        if self._approach and start[2] < 0.0 and u0 > 0.0 and stribeck:
+            hc = approach_cap(u0, start[2], self.law.v_s, s["t"])
+            if hc < h:
+                h = quantize_step(hc)
+                self._acc = (0.0, 0.0)
         expo = 1.0 / (col.order + 1)
         # A step cut short by the communication point at <= 1/8 of the step the controller last
         # accepted under the same held inputs: its single-solve error is predicted below
@@ -515,8 +544,16 @@ class NumpyFrogSlider(FrogSlider):
                 err = math.inf
             if err <= 1.0:
                 break
-            h = quantize_step(h * max(0.1, 0.9 * err ** -expo)) if math.isfinite(err) else \
-                h * 0.25
+            if math.isfinite(err):
+                h = quantize_step(h * max(0.1, 0.9 * err ** -expo))
+            else:
+                h *= 0.25
+                if start[2] < 0.0 and u0 > 0.0 and stribeck:  # past the stop (approach_cap)
+                    self._approach = True
+                    hc = quantize_step(approach_cap(u0, start[2], self.law.v_s, s["t"]))
+                    if hc < h:
+                        h = hc
+                        self._acc = (0.0, 0.0)
             if h < 1e-14 * max(1.0, s["t"]):
                 raise _StepCollapse(f"step size underflow at tau = {s['t']!r} (zdot = {d * u0:.6g}, "
                                     f"p = {start[0]:.6g}): the slip is faster than the solver "
@@ -567,6 +604,7 @@ class NumpyFrogSlider(FrogSlider):
                               f"= {s['t']:.6g} (gamma = {P.gamma!r}: no bounded stationary state "
                               f"when nu = gamma F(v) v / Bi >= 1, SPEC §5)")
         if event:
+            self._approach = False
             s["u"] = 0.0
             s["trusted_inputs"] = None
             if holds_stick(P.m0 * h_F, self.F_static, p):

@@ -75,6 +75,35 @@ def test_compiled_and_reference_paths_agree_on_a_light_plate(tol):
     assert assert_same_run(dict(eps1=1e10), [(1.0, 1.0)] * 60, 0.05, tol)["n_events"] == 6
 
 
+def test_a_stop_after_a_failed_step_past_it_is_approached_alike(monkeypatch):
+    """eps1 = 1e11: a flash's decelerating step that overshoots its stop fails (Newton, past
+    u = 0), and the slip's later steps are capped short of the stop (approach_cap). The cap is
+    taken, and the two paths take the same steps through it."""
+    from frogslider_core.baselines import numpy_stepper
+    calls = []
+
+    def counted(u0, du0, v_s, t):
+        calls.append((u0, du0))
+        return approach_cap(u0, du0, v_s, t)
+
+    approach_cap = numpy_stepper.approach_cap
+    monkeypatch.setattr(numpy_stepper, "approach_cap", counted)
+    state = assert_same_run(dict(eps1=1e11), [(1.0, 1.0)] * 40, 0.05, 1e-6)
+    assert state["n_events"] >= 4 and len(calls) >= 4
+    assert all(u0 > 0.0 and du0 < 0.0 for u0, du0 in calls)
+
+
+def test_the_stop_approach_cap():
+    """approach_cap: from high up, to max(8 v_s, u0 / 10) on the linear fall; near the stop,
+    twice the linear time to it; none above 1e6 v_s or near the step-size collapse limit."""
+    from frogslider_core.baselines.numpy_stepper import approach_cap
+    assert approach_cap(1e4, -1e9, 20.0, 1.0) == pytest.approx((1e4 - 1e3) / 1e9)
+    assert approach_cap(1e3, -1e9, 20.0, 1.0) == pytest.approx((1e3 - 160.0) / 1e9)
+    assert approach_cap(300.0, -1e9, 20.0, 1.0) == pytest.approx(600.0 / 1e9)
+    assert approach_cap(1e4, -1e9, 1e-300, 1.0) == math.inf  # no creeping up on the stop
+    assert approach_cap(1e-4, -1e9, 20.0, 1.0) == math.inf  # nor a step near the collapse limit
+
+
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(Bi=st.floats(0.05, 50.0), gamma=st.floats(0.0, 30.0), eps1=st.floats(1.0, 3e4),
        m0=st.floats(-0.5, 0.5), f_v=st.sampled_from([0.0, 0.02]),

@@ -62,6 +62,10 @@ typedef struct {
      * error, for the predictive step-size control (fs_slip.c); h_acc = 0: none. Kept only
      * within one interval, so a state saved between intervals restarts the same way */
     double h_acc, err_acc;
+    /* a Newton failure in a decelerating slip step (past the stop u = 0, where the Stribeck
+     * law's e^(-u/v_s) explodes) seen in this slip: its later steps are capped short of the
+     * stop (fs_slip.c approach_cap). Reset with h_acc */
+    int approach;
     /* the last slip step, for the dense output (fs_slip_at): the length of its full solve
      * (bufr[FULL]; 0: none), and halved = 1 when it was accepted as two halves (bufa/bufr[MID]
      * the first one's end, bufr[HALF] the second) */

@@ -151,6 +151,7 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
     double T = T_first;
     int r = 0;
     ctx->h_acc = 0.0;
+    ctx->approach = 0;
     int done = 0;
     while (!done) {
         fs_state s0 = *ws;
@@ -170,12 +171,14 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
                                       ctx->c->bufa);
                 steps += 1;
                 ctx->h_acc = 0.0;
+                ctx->approach = 0;
             } else if (fs_contact_open(wa, hT, md)) {
                 phase = 1;
                 ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                      ctx->c->bufa);
                 steps += 1;
                 ctx->h_acc = 0.0;
+                ctx->approach = 0;
             } else {
                 int64_t ns = 0;
                 phase = 2;
@@ -183,8 +186,10 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
                 if (r != 0)
                     break;
                 steps += ns;
-                if (ev)
+                if (ev) {
                     ctx->h_acc = 0.0;
+                    ctx->approach = 0;
+                }
             }
         }
         /* the outputs this step passed */
@@ -263,7 +268,7 @@ static int64_t run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, 
     }
     const int M = md->M;
     const size_t abytes = sizeof(double) * (size_t)M;
-    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0, 0.0, 0, 0, 0};
+    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0, 0, 0.0, 0, 0, 0};
     double *wa = cache->wa;
     int64_t row = 0;
     for (int64_t i = 0; i < n; i++) {

@@ -20,6 +20,27 @@ static double quantize(double h)
     return ldexp(q[j], e);
 }
 
+/* The step that a decelerating slip (u' = sf < 0 at u0 > 0) may take once a step past its stop
+ * has failed (ctx->approach; numpy_stepper.approach_cap): to u = max(8 v_s, u0 / 10) on the
+ * linear fall u0 + sf t from higher up (at most 1e6 v_s), else twice the linear time to the
+ * stop. Past the stop
+ * u < 0, where the Stribeck law's e^(-u/v_s) explodes and Newton fails; a light plate's flash
+ * decelerates at |u'| ~ 1e9 with errors far below tol, so without the cap the step after each
+ * failure grew 4x back past the stop and failed again (every other step, ~8 per flash).
+ * INFINITY (no cap) within 100x of the step-size collapse limit at t: the cap must not stall
+ * the slip, nor leave an h_next that a state may not hold (solver/state.py) */
+static double approach_cap(double u0, double sf, double v_s, double t)
+{
+    double hc;
+    if (u0 > 1e6 * v_s)  /* ~5 steps of u0 / 10 at most: a v_s ~ 0 would creep up on the stop */
+        return INFINITY;
+    if (u0 > 16.0 * v_s)
+        hc = (u0 - MAX_KEEP_FIRST(8.0 * v_s, 0.1 * u0)) / -sf;
+    else
+        hc = 2.0 * u0 / -sf;
+    return hc > 1e-12 * MAX_KEEP_FIRST(1.0, t) ? hc : INFINITY;
+}
+
 /* one quantity's share of the step-doubling estimate: |d| / (2^order - 1) / (ltol (1 + |v|)) */
 static double scaled(double v, double d, double den, double ltol)
 {
@@ -235,6 +256,14 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     /* the start's flux g and u' (the Newton's first guess in every solve of this step) */
     double sg = Bi * hT + gamma * f0 * u0 * p0, sf = eps1 * (drive - f0 * p0);
     double h = MIN_KEEP_FIRST(st->h_next, remaining);
+    int approaching = ctx->approach && sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK;
+    if (approaching) {
+        double hc = approach_cap(u0, sf, md->law.v_s, st->t);
+        if (hc < h) {
+            h = quantize(hc);
+            ctx->h_acc = 0.0;
+        }
+    }
     double expo = 1.0 / (2 * K);
     int trusted = (h == remaining && 8.0 * h <= st->h_next && st->trusted != 0
                    && st->trusted_hF == h_F && st->trusted_hT == hT);
@@ -285,6 +314,14 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             h = quantize(h * MAX_KEEP_FIRST(0.1, fac));
         } else {
             h *= 0.25;
+            if (sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK) {
+                ctx->approach = 1;
+                double hc = quantize(approach_cap(u0, sf, md->law.v_s, st->t));
+                if (hc < h) {
+                    h = hc;
+                    ctx->h_acc = 0.0;
+                }
+            }
         }
         if (h < 1e-14 * MAX_KEEP_FIRST(1.0, st->t)) {
             dg->h = h;
@@ -436,6 +473,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     if (!(p <= md->p_max))
         return FS_BAIL_PMAX;
     if (event) {
+        ctx->approach = 0;
         st->u = 0.0;
         st->trusted = 0;
         if (fabs(md->m0 * h_F) <= md->F_static * p)
