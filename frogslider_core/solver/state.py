@@ -116,10 +116,12 @@ def from_json(d, params: dict, law: dict, h_max: float) -> tuple[FsState, np.nda
     if f["u"] < 0.0:
         raise ValueError(f"state.u (the speed along the slip direction) must be >= 0, "
                          f"got {f['u']!r}")
-    # a step below the collapse limit would stall every later step (the step cap, ~30 s)
-    if not 1e-14 * max(1.0, f["t"]) < f["h_next"] <= h_max:
-        raise ValueError(f"state.h_next must be in (1e-14 max(1, t), {h_max!r}], "
-                         f"got {f['h_next']!r}")
+    # any positive step the stepper can leave: a slip's last step stays in the state through a
+    # stick of any length, so h_next may fall far below the collapse limit 1e-14 t (a flash of a
+    # light plate leaves ~2e-9; stuck to t = 1e8 its own state was refused before). The next
+    # slip grows it 4x per step; 0 would never advance
+    if not 0.0 < f["h_next"] <= h_max:
+        raise ValueError(f"state.h_next must be in (0, {h_max!r}], got {f['h_next']!r}")
     direction = d["direction"]
     if direction not in (1, -1, 1.0, -1.0) or isinstance(direction, bool):
         raise ValueError(f"state.direction must be +1 or -1, got {direction!r}")

@@ -204,6 +204,24 @@ def test_set_state_rejects_foreign_states():
         FrogSlider().set_state(bad)
 
 
+def test_a_state_after_a_long_stick_round_trips():
+    """A light plate's flash leaves h_next ~ 2e-9, which a stick keeps; stuck to tau = 1e8 that
+    is far below the step-size collapse limit 1e-14 tau, and the core's own state must still be
+    accepted (it was refused) and go on exactly as the original."""
+    s = FrogSlider(eps1=1e10)
+    s.advance_batch([0.05] * 40, 1.0, 1.0)
+    assert s.stats()["n_events"] >= 4
+    s.advance(1e8, 0.0, 1.0)
+    st = s.get_state()
+    assert st["stuck"] and st["h_next"] < 1e-14 * st["t"]
+    r = FrogSlider(eps1=1e10)
+    r.set_state(st)
+    a = s.advance_batch([0.05] * 60, 0.5, 1.5)
+    b = r.advance_batch([0.05] * 60, 0.5, 1.5)
+    assert a["p"].tolist() == b["p"].tolist() and a["theta"].tolist() == b["theta"].tolist()
+    assert r.get_state() == s.get_state()
+
+
 @pytest.mark.parametrize("change, message", [
     ({"a": 5.0}, "state.a must be a list"),
     ({"t": float("inf")}, "state.t must be finite"),
