@@ -23,12 +23,11 @@ static double quantize(double h)
 /* The step that a decelerating slip (u' = sf < 0 at u0 > 0) may take once a step past its stop
  * has failed (ctx->approach; numpy_stepper.approach_cap): to u = max(8 v_s, u0 / 10) on the
  * linear fall u0 + sf t from higher up (at most 1e6 v_s), else twice the linear time to the
- * stop. Past the stop
- * u < 0, where the Stribeck law's e^(-u/v_s) explodes and Newton fails; a light plate's flash
- * decelerates at |u'| ~ 1e9 with errors far below tol, so without the cap the step after each
- * failure grew 4x back past the stop and failed again (every other step, ~8 per flash).
- * INFINITY (no cap) within 100x of the step-size collapse limit at t: the cap must not stall
- * the slip, nor leave an h_next that a state may not hold (solver/state.py) */
+ * stop. Past the stop u < 0, where the Stribeck law's e^(-u/v_s) explodes and Newton fails; a
+ * light plate's flash decelerates at |u'| ~ 1e9 with errors far below tol, so without the cap
+ * the step after each failure grew 4x back past the stop and failed again (every other step,
+ * ~8 per flash). INFINITY (no cap) within 100x of the step-size collapse limit at t: the cap
+ * must not stall the slip (nor creep toward the limit) */
 static double approach_cap(double u0, double sf, double v_s, double t)
 {
     double hc;
