@@ -352,20 +352,16 @@ class NumpyFrogSlider(FrogSlider):
             if remaining <= xtol:
                 s["t"] = t_end
                 break
+            slip = False
             if s["stuck"]:
-                ev = self._advance_stuck(s, remaining, h_F, h_T, xtol)
-                steps += 1
-                self._acc, self._approach = (0.0, 0.0), False
+                ev, n = self._advance_stuck(s, remaining, h_F, h_T, xtol), 1
             elif self._raw_pressure(s["a"], h_T) <= 0.0:
-                ev = self._advance_open(s, remaining, h_F, h_T, xtol)
-                steps += 1
-                self._acc, self._approach = (0.0, 0.0), False
+                ev, n = self._advance_open(s, remaining, h_F, h_T, xtol), 1
             else:
+                slip = True
                 try:  # jump: the first phase after a jump of h_T (see _error)
                     ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol,
                                                steps == 0 and s["h_T"] != h_T)
-                    if ev:
-                        self._acc, self._approach = (0.0, 0.0), False
                 except (_StepCollapse, HeatBeyondResolution) as e:
                     # C resumes the interval afresh
                     self._acc, self._approach = (0.0, 0.0), False
@@ -375,7 +371,9 @@ class NumpyFrogSlider(FrogSlider):
                         raise SolverError(self._beyond_resolution(e.heat_gain)
                                           + f" near tau = {s['t']!r}") from None
                     raise SolverError(str(e)) from None
-                steps += n
+            steps += n
+            if ev or not slip:  # not in a slip, or it stopped: its memory goes (csrc/fs_run.c)
+                self._acc, self._approach = (0.0, 0.0), False
             if ev:
                 events += 1
                 s["n_events"] += 1
@@ -505,9 +503,9 @@ class NumpyFrogSlider(FrogSlider):
         start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * LTOL_FACTOR
         h = min(s["h_next"], remaining)
-        # a decelerating slip whose step past the stop failed: its next steps are capped
-        stribeck = isinstance(self.law, Stribeck)
-        if self._approach and start[2] < 0.0 and u0 > 0.0 and stribeck:
+        # a slowing slip, whose step past the stop may fail: once one has, its steps are capped
+        decelerating = start[2] < 0.0 and u0 > 0.0 and isinstance(self.law, Stribeck)
+        if self._approach and decelerating:
             hc = approach_cap(u0, start[2], self.law.v_s, s["t"])
             if hc < h:
                 h = quantize_step(hc)
@@ -548,7 +546,7 @@ class NumpyFrogSlider(FrogSlider):
                 h = quantize_step(h * max(0.1, 0.9 * err ** -expo))
             else:
                 h *= 0.25
-                if start[2] < 0.0 and u0 > 0.0 and stribeck:  # past the stop (approach_cap)
+                if decelerating:  # past the stop (approach_cap)
                     self._approach = True
                     hc = quantize_step(approach_cap(u0, start[2], self.law.v_s, s["t"]))
                     if hc < h:
@@ -604,7 +602,6 @@ class NumpyFrogSlider(FrogSlider):
                               f"= {s['t']:.6g} (gamma = {P.gamma!r}: no bounded stationary state "
                               f"when nu = gamma F(v) v / Bi >= 1, SPEC §5)")
         if event:
-            self._approach = False
             s["u"] = 0.0
             s["trusted_inputs"] = None
             if holds_stick(P.m0 * h_F, self.F_static, p):

@@ -165,31 +165,25 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
                 memcpy(a0, wa, abytes);
             ctx->diag->t = ws->t;
             ctx->jump = steps == 0 && ws->h_T != hT;
+            int64_t ns = 1;  /* a closed-form phase step is one step */
             if (ws->stuck != 0) {
                 phase = 0;
                 ev = fs_advance_stuck(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                       ctx->c->bufa);
-                steps += 1;
-                ctx->h_acc = 0.0;
-                ctx->approach = 0;
             } else if (fs_contact_open(wa, hT, md)) {
                 phase = 1;
                 ev = fs_advance_open(ws, wa, remaining, h_F, hT, xtol, md, ctx->c->work,
                                      ctx->c->bufa);
-                steps += 1;
-                ctx->h_acc = 0.0;
-                ctx->approach = 0;
             } else {
-                int64_t ns = 0;
                 phase = 2;
                 r = fs_advance_slip(ws, wa, remaining, h_F, hT, xtol, ctx, &ev, &ns);
                 if (r != 0)
                     break;
-                steps += ns;
-                if (ev) {
-                    ctx->h_acc = 0.0;
-                    ctx->approach = 0;
-                }
+            }
+            steps += ns;
+            if (phase < 2 || ev) {  /* not in a slip, or it stopped: its memory goes */
+                ctx->h_acc = 0.0;
+                ctx->approach = 0;
             }
         }
         /* the outputs this step passed */
@@ -268,7 +262,7 @@ static int64_t run_intervals(const fs_model *md, fs_cache *cache, fs_state *st, 
     }
     const int M = md->M;
     const size_t abytes = sizeof(double) * (size_t)M;
-    fs_ctx ctx = {md, cache, dg, 0, 0.0, 0.0, 0, 0.0, 0, 0, 0};
+    fs_ctx ctx = {.m = md, .c = cache, .diag = dg};  /* the rest 0 */
     double *wa = cache->wa;
     int64_t row = 0;
     for (int64_t i = 0; i < n; i++) {

@@ -220,6 +220,29 @@ static int locate_solve(double hh, double h, const double *a, double z0, double 
 
 #define LOCATE_SOLVE(hh) locate_solve((hh), h, a, z0, u0, sg, sf, drive, hT, d, ctx, &gain)
 
+/* The slip's start at (st, a) with the drive d m0 h_F: p0 (eq. 7, with the tail's heat closure),
+ * the flux g0 and u'0 there (the Newton's first guess of every solve from it). 0, FS_BAIL_LAW
+ * (dg->u) or FS_BAIL_HEAT (the start's heat gain is already beyond the modes: dg->heat_gain;
+ * *p0 set) */
+static int slip_start(const fs_state *st, const double *a, double drive, double hT,
+                      const fs_model *md, fs_report *dg, double *p0, double *g0, double *du0)
+{
+    double u0 = st->u, f0;
+    if (fs_law_eval(&md->law, u0, &f0, NULL)) {
+        dg->u = u0;
+        return FS_BAIL_LAW;
+    }
+    double gain = md->gamma * f0 * u0;
+    *p0 = fs_pressure(a, gain, hT, md);
+    if (*p0 < 0.0) {
+        dg->heat_gain = gain;
+        return FS_BAIL_HEAT;
+    }
+    *g0 = md->Bi * hT + gain * *p0;
+    *du0 = md->eps1 * (drive - f0 * *p0);
+    return 0;
+}
+
 int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, double hT,
                     double xtol, fs_ctx *ctx, int *event_out, int64_t *nsolves)
 {
@@ -227,7 +250,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     fs_cache *c = ctx->c;
     fs_report *dg = ctx->diag;
     const int K = md->K, M = md->M;
-    const double eps1 = md->eps1, gamma = md->gamma, Bi = md->Bi;
+    const double gamma = md->gamma;
     double *bufa[4];
     double *bufr[4];
     for (int b = 0; b < 4; b++) {
@@ -239,24 +262,21 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double d = st->direction;
     double drive = d * md->m0 * h_F;
     double z0 = st->z, u0 = st->u;
-    double f0;
     ctx->h_full = 0.0;
     ctx->halved = 0;
     dg->u = u0;
     dg->direction = d;
-    if (fs_law_eval(&md->law, u0, &f0, NULL))
-        return FS_BAIL_LAW;
-    double p0 = fs_pressure(a, gamma * f0 * u0, hT, md);
+    double p0 = 0.0, sg = 0.0, sf = 0.0;  /* the start's p, flux g and u' */
+    bail = slip_start(st, a, drive, hT, md, dg, &p0, &sg, &sf);
+    if (bail == FS_BAIL_LAW)
+        return bail;
     dg->p = p0;
-    if (p0 < 0.0) {  /* the start's heat gain is already beyond the modes: refine them */
-        dg->heat_gain = gamma * f0 * u0;
-        return FS_BAIL_HEAT;
-    }
-    /* the start's flux g and u' (the Newton's first guess in every solve of this step) */
-    double sg = Bi * hT + gamma * f0 * u0 * p0, sf = eps1 * (drive - f0 * p0);
+    if (bail)
+        return bail;
     double h = MIN_KEEP_FIRST(st->h_next, remaining);
-    int approaching = ctx->approach && sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK;
-    if (approaching) {
+    /* a slowing slip, whose step past the stop may fail (approach_cap) */
+    int decelerating = sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK;
+    if (ctx->approach && decelerating) {
         double hc = approach_cap(u0, sf, md->law.v_s, st->t);
         if (hc < h) {
             h = quantize(hc);
@@ -313,7 +333,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             h = quantize(h * MAX_KEEP_FIRST(0.1, fac));
         } else {
             h *= 0.25;
-            if (sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK) {
+            if (decelerating) {
                 ctx->approach = 1;
                 double hc = quantize(approach_cap(u0, sf, md->law.v_s, st->t));
                 if (hc < h) {
@@ -472,7 +492,6 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     if (!(p <= md->p_max))
         return FS_BAIL_PMAX;
     if (event) {
-        ctx->approach = 0;
         st->u = 0.0;
         st->trusted = 0;
         if (fabs(md->m0 * h_F) <= md->F_static * p)
@@ -500,17 +519,10 @@ int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, doubl
     fs_cache *c = ctx->c;
     const int K = md->K, M = md->M;
     double d = st->direction, drive = d * md->m0 * h_F, z0 = st->z, u0 = st->u;
-    double f0, gain = 0.0, gs[2 * FS_KMAX];
-    if (fs_law_eval(&md->law, u0, &f0, NULL)) {
-        ctx->diag->u = u0;
-        return FS_BAIL_LAW;
-    }
-    double p0 = fs_pressure(a, md->gamma * f0 * u0, hT, md);
-    if (p0 < 0.0) {
-        ctx->diag->heat_gain = md->gamma * f0 * u0;
-        return FS_BAIL_HEAT;
-    }
-    double sg = md->Bi * hT + md->gamma * f0 * u0 * p0, sf = md->eps1 * (drive - f0 * p0);
+    double gain = 0.0, gs[2 * FS_KMAX], p0 = 0.0, sg = 0.0, sf = 0.0;
+    int bail = slip_start(st, a, drive, hT, md, ctx->diag, &p0, &sg, &sf);
+    if (bail)
+        return bail;
     double half = 0.5 * ctx->h_full;
     const double *guess = gs;
     if (ctx->halved && hp > half) {  /* from the first half's end */
@@ -532,7 +544,7 @@ int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, doubl
     int into = ctx->second == SCR ? HALF : SCR;  /* not the solve it starts from */
     double *ba = c->bufa + (size_t)into * M, *br = c->bufr[into];
     int r = SOLVE(hp, a, z0, u0, sg, sf, guess, ba, br);
-    int bail = solve_bail(r, ctx, hp, gain);
+    bail = solve_bail(r, ctx, hp, gain);
     if (!bail && r == SOLVE_FAILED && guess) {  /* from the start values, as a trusted step */
         r = SOLVE(hp, a, z0, u0, sg, sf, NULL, ba, br);
         bail = solve_bail(r, ctx, hp, gain);
