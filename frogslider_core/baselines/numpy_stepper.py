@@ -117,6 +117,13 @@ def newton_converged(worst: float, previous: float, iteration: int) -> bool:
     return worst <= 1e-13 or (iteration >= 3 and worst <= 1e-10 and worst > 0.25 * previous)
 
 
+def newton_diverging(worst: float, previous: float, iteration: int) -> bool:
+    """After the first update, one that did not shrink while above 1e-3 (scaled): no contraction,
+    so no convergence in the iterations left (Radau5 gives up at a rate >= 0.99); csrc's
+    fs_newton_diverging."""
+    return iteration >= 1 and worst >= previous and worst > 1e-3
+
+
 class StepResult(NamedTuple):
     a_end: np.ndarray   # modal amplitudes at the step end
     z_end: float
@@ -221,6 +228,8 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
         worst = float(np.max(np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))))
         if newton_converged(worst, previous, it):
             break
+        if newton_diverging(worst, previous, it):
+            raise CollocationFailure("Newton diverging (the update did not shrink)")
         previous = worst
     else:
         raise CollocationFailure("Newton did not converge")

@@ -104,6 +104,35 @@ def test_the_stop_approach_cap():
     assert approach_cap(1e-4, -1e9, 20.0, 1.0) == math.inf  # nor a step near the collapse limit
 
 
+def test_a_diverging_newton_gives_up_alike(monkeypatch):
+    """eps1 = 1e11: a flash's step past its stop makes Newton's update grow instead of shrink.
+    The solve gives up there (newton_diverging) instead of running all its iterations, and the
+    two paths take the same steps through those failures."""
+    from frogslider_core.baselines import numpy_stepper
+    fired = []
+
+    def counted(worst, previous, iteration):
+        out = diverging(worst, previous, iteration)
+        if out:
+            fired.append((worst, previous, iteration))
+        return out
+
+    diverging = numpy_stepper.newton_diverging
+    monkeypatch.setattr(numpy_stepper, "newton_diverging", counted)
+    assert_same_run(dict(eps1=1e11), [(1.0, 1.0)] * 40, 0.05, 1e-6)
+    assert fired and all(it < numpy_stepper.NEWTON_MAX_ITER - 1 for _, _, it in fired)
+
+
+def test_the_newton_divergence_rule():
+    """Diverging: after the first update, one that did not shrink while above 1e-3 (scaled).
+    Not the first update (nothing to compare), not a shrinking one, not round-off stagnation."""
+    from frogslider_core.baselines.numpy_stepper import newton_diverging
+    assert newton_diverging(2.0, 1.3, 1) and newton_diverging(1.0, 1.0, 5)
+    assert not newton_diverging(5.0, math.inf, 0)
+    assert not newton_diverging(0.5, 1.0, 2)
+    assert not newton_diverging(1e-11, 1e-12, 2)  # round-off: the convergence test's to judge
+
+
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(Bi=st.floats(0.05, 50.0), gamma=st.floats(0.0, 30.0), eps1=st.floats(1.0, 3e4),
        m0=st.floats(-0.5, 0.5), f_v=st.sampled_from([0.0, 0.02]),

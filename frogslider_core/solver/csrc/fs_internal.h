@@ -26,6 +26,13 @@
  * converged by then cycles or diverges (Hairer-Wanner's Radau5 stops at 7) */
 #define FS_NEWTON_MAX_ITER 10
 
+/* Newton's divergence test (numpy_stepper.newton_diverging): after the first update, one that
+ * did not shrink while above 1e-3 (scaled) */
+static inline int fs_newton_diverging(double worst, double previous, int it)
+{
+    return it >= 1 && worst >= previous && worst > 1e-3;
+}
+
 /* solve results */
 enum { SOLVE_OK = 0, SOLVE_FAILED = 1, SOLVE_HEAT = 2, SOLVE_LAW = 3 };
 

@@ -111,6 +111,11 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
          * 1e-7 instead of 2.2e-8) */
         if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
             return 0;
+        /* diverging: the update grew and is still far above round-off. No contraction, so no
+         * convergence within the iterations left (Radau5 gives up at a rate >= 0.99); a light
+         * plate's step past its stop otherwise ran all 10 iterations */
+        if (fs_newton_diverging(worst, previous, it))
+            return 1;
         previous = worst;
     }
     return 1;
