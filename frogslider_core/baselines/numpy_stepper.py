@@ -151,9 +151,29 @@ def approach_cap(u0: float, du0: float, v_s: float, t: float) -> float:
     return hc if hc > 1e-12 * max(1.0, t) else math.inf
 
 
-def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y) -> np.ndarray:
+# A flash from rest (takeoff_rate >= TAKEOFF_FLASH x the slowest mode's rate: the paper's is ~3)
+# starts with a step of TAKEOFF_EFOLDS / takeoff_rate (csrc/fs_slip.c)
+TAKEOFF_EFOLDS = 4.0
+TAKEOFF_FLASH = 1e3
+
+
+def takeoff_rate(law, eps1: float, u0: float, p0: float, du0: float) -> float:
+    """lam = -eps1 F'(u0) p0 of a speeding-up slip (u' = du0 > 0 at u0 >= 0), else 0
+    (csrc/fs_slip.c takeoff_rate). Where the law falls with speed (the Stribeck drop), u grows
+    like e^(lam t) until it nears v_s (lam ~ 4e7 on a light plate): u's collocation polynomial
+    follows ~1.5 e-folds of that per step at tol, while w = ln u is a straight line, so a step
+    with lam h >= 1 collocates w (``solve_step(ln_u=True)``)."""
+    if not (u0 >= 0.0 and du0 > 0.0):
+        return 0.0
+    lam = -eps1 * float(law.derivative(np.array([u0]))[0]) * p0
+    return lam if lam > 0.0 else 0.0
+
+
+def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y,
+               ln_u: bool = False) -> np.ndarray:
     """Newton's first guess (U, G) at the fractions ``y`` of a solved step ``full`` (start u0,
-    g0): its collocation polynomials through 0 and the nodes (csrc/fs_slip.c, guess_from)."""
+    g0): its collocation polynomials through 0 and the nodes (csrc/fs_slip.c, guess_from); with
+    ln_u, of w = ln u (U is then the guess of w)."""
     x = np.concatenate([[0.0], col.c])
     out = np.empty(2 * col.K)
     for j, yj in enumerate(y):
@@ -163,16 +183,18 @@ def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y) -> np.n
             for m in range(col.K + 1):
                 if m != i:
                     w *= (yj - x[m]) / (x[i] - x[m])
-            su += w * (u0 if i == 0 else float(full.U[i - 1]))
+            u = u0 if i == 0 else float(full.U[i - 1])
+            su += w * (math.log(u) if ln_u else u)
             sg += w * (g0 if i == 0 else float(full.G[i - 1]))
         out[j], out[col.K + j] = su, sg
     return out
 
 
 def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: float,
-               start=None, guess=None) -> StepResult:
+               start=None, guess=None, ln_u: bool = False) -> StepResult:
     """Newton on (u_j, g_j), j = 1..K; ``start`` = (p0, g0, u0') at the step start, for the
     initial guess, or ``guess`` = (U, G) (``guess_from`` a solved step that covers this one).
+    ln_u: a take-off step (``takeoff_rate``), collocating w = ln u (u0 > 0; guess in w).
     Raises CollocationFailure when Newton fails (the caller shortens the step)."""
     K = col.K
     co = col.coefficients(h)
@@ -183,39 +205,52 @@ def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: fl
         p0 = max(0.0, P0[0])
         start = (p0, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0,
                  prob.eps1 * (prob.drive - f0 * p0))
-    if guess is None:
+    if guess is None and ln_u:
+        U = math.log(u0) + col.c * h * start[2] / u0
+        G = np.full(K, start[1])
+    elif guess is None:
         U = u0 + col.c * h * start[2]
         G = np.full(K, start[1])
     else:
         U, G = guess[:K].copy(), guess[K:].copy()
     with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught inside
-        return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G)
+        return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u)
 
 
-def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
+def _contact(P0, co, G):
+    """p at the nodes and dp/dg: p = max(0, P0 + B g), with no dependence on g where open."""
+    p_raw = P0 + co.B @ G
+    if p_raw.min() > 0.0:
+        return p_raw, co.B
+    open_ = p_raw <= 0.0  # contact open at some node: p = 0 there, and it does not depend on g
+    return np.where(open_, 0.0, p_raw), np.where(open_[:, None], 0.0, co.B)
+
+
+def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> StepResult:
+    """Newton on (U, G); with ln_u, U holds w = ln u and w' = u'/u is collocated
+    (csrc/fs_newton.c)."""
     K = col.K
     law, eps1, gamma = prob.law, prob.eps1, prob.gamma
     J = np.empty((2 * K, 2 * K))
     eye = col.eye
+    w0 = math.log(u0) if ln_u else u0
     previous = np.inf
     for it in range(NEWTON_MAX_ITER):
-        p_raw = P0 + co.B @ G
-        if p_raw.min() > 0.0:
-            p, Bm = p_raw, co.B
-        else:  # contact open at some node: p = 0 there, and it does not depend on g
-            open_ = p_raw <= 0.0
-            p = np.where(open_, 0.0, p_raw)
-            Bm = np.where(open_[:, None], 0.0, co.B)
-        f = law.smooth(U)
-        fp = law.derivative(U)
+        p, Bm = _contact(P0, co, G)
+        u = np.exp(U) if ln_u else U
+        f = law.smooth(u)
+        fp = law.derivative(u)
         F = eps1 * (prob.drive - f * p)
-        fU = f * U
-        R = np.concatenate([U - u0 - hA @ F, G - prob.Bi * prob.h_T - gamma * fU * p])
+        if ln_u:
+            F = F / u
+        fU = f * u
+        R = np.concatenate([U - w0 - hA @ F, G - prob.Bi * prob.h_T - gamma * fU * p])
         if not np.isfinite(R).all():
             raise CollocationFailure("Newton iterate left the domain")
-        J[:K, :K] = eye + hA * (eps1 * fp * p)
-        J[:K, K:] = eps1 * (hA * f) @ Bm
-        J[K:, :K] = np.diag(-gamma * (fp * U + f) * p)
+        # with ln_u: d(u'/u)/dw = -(eps1 F' p + u'/u), d(u'/u)/dg = -eps1 f B / u, du/dw = u
+        J[:K, :K] = eye + hA * (eps1 * fp * p + F if ln_u else eps1 * fp * p)
+        J[:K, K:] = eps1 * (hA * (f / u if ln_u else f)) @ Bm
+        J[K:, :K] = np.diag(-gamma * (fp * u + f) * p * (u if ln_u else 1.0))
         J[K:, K:] = eye - gamma * fU[:, None] * Bm
         try:
             dX = np.linalg.solve(J, R)
@@ -225,7 +260,10 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
         G = G - dX[K:]
         if not (np.isfinite(U).all() and np.isfinite(G).all()):
             raise CollocationFailure("Newton diverged")
-        worst = float(np.max(np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))))
+        scaled = np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))
+        if ln_u:  # w's update times u / (1 + u): u's update in u's own scale, as without ln_u
+            scaled[:K] = np.abs(dX[:K]) * u / (1.0 + u)
+        worst = float(np.max(scaled))
         if newton_converged(worst, previous, it):
             break
         if newton_diverging(worst, previous, it):
@@ -233,7 +271,7 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G) -> StepResult:
         previous = worst
     else:
         raise CollocationFailure("Newton did not converge")
-    return _finish(col, prob, co, P0, a0, z0, hA, U, G)
+    return _finish(col, prob, co, P0, a0, z0, hA, np.exp(U) if ln_u else U, G)
 
 
 def _finish(col, prob, co, P0, a0, z0, hA, U, G) -> StepResult:
@@ -512,6 +550,14 @@ class NumpyFrogSlider(FrogSlider):
         start = (p0, P.Bi * h_T + P.gamma * f0 * u0 * p0, P.eps1 * (prob.drive - f0 * p0))
         ltol = opts.tol * LTOL_FACTOR
         h = min(s["h_next"], remaining)
+        lam = takeoff_rate(self.law, P.eps1, u0, p0, start[2])
+        if u0 == 0.0 and lam > 0.0 and lam >= TAKEOFF_FLASH * self.modes.lam[0]:
+            # a flash from rest: h_next may be the ns of the last flash's end
+            h0 = quantize_step(TAKEOFF_EFOLDS / lam)
+            if h0 > s["h_next"]:
+                h = min(h0, remaining)
+        if u0 == 0.0:
+            lam = 0.0  # ln u needs u0 > 0
         # a slowing slip, whose step past the stop may fail: once one has, its steps are capped
         decelerating = start[2] < 0.0 and u0 > 0.0 and isinstance(self.law, Stribeck)
         if self._approach and decelerating:
@@ -529,8 +575,9 @@ class NumpyFrogSlider(FrogSlider):
         n = 0
         while trusted:
             n += 1
+            ln_u = lam * h >= 1.0
             try:
-                sol = full = solve_step(col, prob, a0, z0, u0, h, start)
+                sol = full = solve_step(col, prob, a0, z0, u0, h, start, ln_u=ln_u)
                 break
             except CollocationFailure:
                 trusted = False
@@ -538,14 +585,16 @@ class NumpyFrogSlider(FrogSlider):
             n += 1
             if n > 200:
                 raise SolverError(f"step-size control failed at tau = {s['t']!r} (h = {h!r})")
+            ln_u = lam * h >= 1.0  # a take-off step: the full step and its halves alike
             try:  # step doubling: one step of h against two of h/2 (the accepted value)
                 # the half steps start Newton from the full step's polynomials (fewer iterations)
-                full = solve_step(col, prob, a0, z0, u0, h, start)
+                full = solve_step(col, prob, a0, z0, u0, h, start, ln_u=ln_u)
                 mid = solve_step(col, prob, a0, z0, u0, 0.5 * h, start,
-                                 guess_from(col, full, u0, start[1], 0.5 * col.c))
+                                 guess_from(col, full, u0, start[1], 0.5 * col.c, ln_u), ln_u)
                 sol = solve_step(col, prob, mid.a_end, mid.z_end, float(mid.U[-1]), 0.5 * h,
                                  (float(mid.P[-1]), float(mid.G[-1]), float(mid.F[-1])),
-                                 guess_from(col, full, u0, start[1], 0.5 + 0.5 * col.c))
+                                 guess_from(col, full, u0, start[1], 0.5 + 0.5 * col.c, ln_u),
+                                 ln_u)
                 err = self._error(full, sol, ltol, jump)
             except CollocationFailure:
                 err = math.inf
@@ -588,8 +637,8 @@ class NumpyFrogSlider(FrogSlider):
         # there (a grazing minimum just above 0 must not become a spurious event)
         dense = col.dense @ np.concatenate([[u0], full.U])
         k = int(np.argmin(dense))
-        try:
-            if not event and dense[k] < 0.0:
+        try:  # (u = e^w > 0 across a take-off step: no stop in it)
+            if not event and not ln_u and dense[k] < 0.0:
                 h_neg = h * col.samples[k]
                 event = float(solve_step(col, prob, a0, z0, u0, h_neg, start, guess_from(
                     col, full, u0, start[1], col.samples[k] * col.c)).U[-1]) < 0.0

@@ -123,6 +123,22 @@ def test_a_diverging_newton_gives_up_alike(monkeypatch):
     assert fired and all(it < numpy_stepper.NEWTON_MAX_ITER - 1 for _, _, it in fired)
 
 
+def test_the_two_paths_take_the_take_off_in_ln_u_alike(monkeypatch):
+    """eps1 = 1e10: the flashes' take-offs are collocated in ln u, and the C stepper and the
+    numpy reference take the same steps through them."""
+    from frogslider_core.baselines import numpy_stepper as ns
+    calls = []
+    solve = ns.solve_step
+
+    def counted(*args, **kw):
+        calls.append(bool(kw.get("ln_u", args[8] if len(args) > 8 else False)))
+        return solve(*args, **kw)
+
+    monkeypatch.setattr(ns, "solve_step", counted)
+    assert_same_run(dict(eps1=1e10), [(1.0, 1.0)] * 60, 0.05, 1e-6)
+    assert sum(calls) >= 6 * 3  # a doubled take-off step (3 solves) in each of the 6 flashes
+
+
 def test_the_newton_divergence_rule():
     """Diverging: after the first update, one that did not shrink while above 1e-3 (scaled).
     Not the first update (nothing to compare), not a shrinking one, not round-off stagnation."""

@@ -80,6 +80,9 @@ typedef struct {
     int halved;
     int second;        /* the buffer of the second half (HALF, or SCR for a located stop) */
     int dense;         /* in a run of fs_run_dense's: a stop's step is solved as two halves */
+    /* the solves collocate w = ln u instead of u (a take-off step, fs_slip.c takeoff_rate), and
+     * whether the last slip step did (its dense output is solved the same way) */
+    int ln_u, ln_u_step;
 } fs_ctx;
 
 /* exp(z), with 0 straight away where it underflows to 0 anyway (z < -745.13): libm's
@@ -145,7 +148,7 @@ FS_HIDDEN int fs_coefficients(double h, const fs_model *md, fs_cache *c);
 /* fs_newton.c */
 FS_HIDDEN int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                         const fs_model *md, double hT, double drive, double *U, double *G,
-                        int max_iter);
+                        int max_iter, int ln_u);
 FS_HIDDEN int fs_solve(double h, const double *a0, double z0, double u0, double g0, double f0,
                        const double *guess, double drive, double hT, double direction,
                        fs_ctx *ctx, double *a_end, double *res, double *gain_out);

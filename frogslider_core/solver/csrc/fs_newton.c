@@ -2,9 +2,13 @@
  * the K Radau points), then the step's end values from the converged stages. */
 #include "fs_internal.h"
 
-/* Returns 0 converged, 1 not converged, 2 non-finite, 3 singular, 4 the law failed. */
+/* Returns 0 converged, 1 not converged, 2 non-finite, 3 singular, 4 the law failed.
+ * ln_u: the unknowns U are w_j = ln u_j (a take-off step, fs_slip.c takeoff_rate), whose
+ * equation w' = u' / u collocates instead of u' (the same collocation of g); U holds w on
+ * return. */
 int fs_newton(const double *P0, const double *B, const double *hA, double u0,
-              const fs_model *md, double hT, double drive, double *U, double *G, int max_iter)
+              const fs_model *md, double hT, double drive, double *U, double *G, int max_iter,
+              int ln_u)
 {
     const int K = md->K;
     const int n = 2 * K;
@@ -13,6 +17,8 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
     double R[2 * FS_KMAX];
     double p[FS_KMAX], f[FS_KMAX], fp[FS_KMAX], F[FS_KMAX];
     double Bm[FS_KMAX][FS_KMAX];
+    double uv[FS_KMAX];  /* u at the nodes (e^w with ln_u) */
+    const double w0 = ln_u ? log(u0) : u0;
     double previous = INFINITY;
     for (int it = 0; it < max_iter; it++) {
         for (int j = 0; j < K; j++) {
@@ -28,32 +34,36 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                 for (int i = 0; i < K; i++)
                     Bm[j][i] = 0.0;
             }
-            if (fs_law_eval(&md->law, U[j], &f[j], &fp[j]))
+            uv[j] = ln_u ? exp(U[j]) : U[j];
+            if (fs_law_eval(&md->law, uv[j], &f[j], &fp[j]))
                 return 4;
             F[j] = eps1 * (drive - f[j] * p[j]);
+            if (ln_u)
+                F[j] /= uv[j];  /* w' = u' / u */
         }
         for (int j = 0; j < K; j++) {
-            double s = U[j] - u0;
+            double s = U[j] - w0;
             for (int i = 0; i < K; i++)
                 s -= hA[j * K + i] * F[i];
             R[j] = s;
-            R[K + j] = G[j] - Bi * hT - gamma * f[j] * U[j] * p[j];
+            R[K + j] = G[j] - Bi * hT - gamma * f[j] * uv[j] * p[j];
         }
         for (int j = 0; j < n; j++)
             if (!isfinite(R[j]))
                 return 2;
+        /* with ln_u, d(u'/u)/dw = eps1 F' p... - u'/u, d(u'/u)/dg = -eps1 f B / u, du/dw = u */
         for (int j = 0; j < K; j++) {
             for (int i = 0; i < K; i++) {
-                J[j][i] = hA[j * K + i] * eps1 * fp[i] * p[i];
+                J[j][i] = hA[j * K + i] * (ln_u ? eps1 * fp[i] * p[i] + F[i] : eps1 * fp[i] * p[i]);
                 double s = 0.0;
                 for (int l = 0; l < K; l++)
-                    s += hA[j * K + l] * f[l] * Bm[l][i];
+                    s += hA[j * K + l] * (ln_u ? f[l] / uv[l] : f[l]) * Bm[l][i];
                 J[j][K + i] = eps1 * s;
                 J[K + j][i] = 0.0;
-                J[K + j][K + i] = -gamma * f[j] * U[j] * Bm[j][i];
+                J[K + j][K + i] = -gamma * f[j] * uv[j] * Bm[j][i];
             }
             J[j][j] += 1.0;
-            J[K + j][j] = -gamma * (fp[j] * U[j] + f[j]) * p[j];
+            J[K + j][j] = -gamma * (fp[j] * uv[j] + f[j]) * p[j] * (ln_u ? uv[j] : 1.0);
             J[K + j][K + j] += 1.0;
         }
         /* Gaussian elimination with partial pivoting, in place on J and R */
@@ -99,7 +109,8 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
             G[j] -= R[K + j];
             if (!(isfinite(U[j]) && isfinite(G[j])))
                 return 2;
-            double eu = fabs(R[j]) / (1.0 + fabs(U[j]));
+            /* w's update times u / (1 + u): u's update in u's own scale, as without ln_u */
+            double eu = ln_u ? fabs(R[j]) * uv[j] / (1.0 + uv[j]) : fabs(R[j]) / (1.0 + fabs(U[j]));
             double eg = fabs(R[K + j]) / (1.0 + fabs(G[j]));
             worst = MAX_KEEP_FIRST(worst, eu);
             worst = MAX_KEEP_FIRST(worst, eg);
@@ -149,16 +160,23 @@ int fs_solve(double h, const double *a0, double z0, double u0, double g0, double
     }
     for (int j = 0; j < K * K; j++)
         hA[j] = h * md->A[j];
-    for (int j = 0; j < K; j++) {
-        U[j] = guess ? guess[j] : u0 + cR[j] * h * f0;
+    const int ln_u = ctx->ln_u;
+    for (int j = 0; j < K; j++) {  /* with ln_u, guess is in w = ln u too (guess_with) */
+        if (guess)
+            U[j] = guess[j];
+        else
+            U[j] = ln_u ? log(u0) + cR[j] * h * f0 / u0 : u0 + cR[j] * h * f0;
         G[j] = guess ? guess[K + j] : g0;
     }
     const double eps1 = md->eps1, gamma = md->gamma;
-    int status = fs_newton(P0, cB, hA, u0, md, hT, drive, U, G, FS_NEWTON_MAX_ITER);
+    int status = fs_newton(P0, cB, hA, u0, md, hT, drive, U, G, FS_NEWTON_MAX_ITER, ln_u);
     if (status == 4)
         goto law_failed;
     if (status != 0)
         return SOLVE_FAILED;
+    if (ln_u)
+        for (int j = 0; j < K; j++)
+            U[j] = exp(U[j]);
     int closed = 0;
     double gain = -INFINITY;
     for (int j = 0; j < K; j++) {

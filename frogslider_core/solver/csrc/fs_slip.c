@@ -40,6 +40,27 @@ static double approach_cap(double u0, double sf, double v_s, double t)
     return hc > 1e-12 * MAX_KEEP_FIRST(1.0, t) ? hc : INFINITY;
 }
 
+/* The take-off rate lam = -eps1 F'(u0) p0 of a speeding-up slip (u' = sf > 0 at u0 >= 0), or 0:
+ * where the friction law falls with speed (the Stribeck drop) u grows like e^(lam t) until it
+ * nears v_s, at lam ~ 4e7 on a light plate. u's collocation polynomial follows ~1.5 e-folds of
+ * that per step at tol; w = ln u is a straight line there, so a step over one e-fold or more
+ * (lam h >= 1) collocates w instead (ctx->ln_u, fs_newton). A flash from rest starts with a
+ * step of TAKEOFF_EFOLDS / lam: its u stays far below tol for those e-folds, where the last
+ * slip's h_next (the ns of a flash's end) would take ~5 steps of 4x growth. Not where the
+ * take-off is as slow as the heat (the paper's lam ~ 5): there a long first step's error
+ * estimate is less reliable (numpy_stepper.takeoff_rate). 0 where the law fails: the solve
+ * reports it. */
+#define TAKEOFF_EFOLDS 4.0
+#define TAKEOFF_FLASH 1e3  /* a flash: lam >= 1e3 x the slowest mode's rate (the paper's ~3) */
+static double takeoff_rate(const fs_model *md, double u0, double p0, double sf)
+{
+    double f, df;
+    if (!(u0 >= 0.0 && sf > 0.0) || fs_law_eval(&md->law, u0, &f, &df))
+        return 0.0;
+    double lam = -md->eps1 * df * p0;
+    return lam > 0.0 ? lam : 0.0;
+}
+
 /* one quantity's share of the step-doubling estimate: |d| / (2^order - 1) / (ltol (1 + |v|)) */
 static double scaled(double v, double d, double den, double ltol)
 {
@@ -146,13 +167,14 @@ static void guess_weights(double scale, double offset, const fs_model *md, doubl
  * nodes. The half steps, the dip's confirmation and the stop's solves start there instead of
  * from the start values: fewer iterations (numpy_stepper.guess_from) */
 static void guess_with(const double *res, double u0, double g0, const double *W, int K,
-                       double *out)
+                       int ln_u, double *out)
 {
     for (int j = 0; j < K; j++) {
         double su = 0.0, sg = 0.0;
         for (int i = 0; i <= K; i++) {
             double w = W[j * (K + 1) + i];
-            su += w * (i == 0 ? u0 : res[i]);
+            double u = i == 0 ? u0 : res[i];
+            su += w * (ln_u ? log(u) : u);  /* a take-off step's polynomial is w = ln u's */
             sg += w * (i == 0 ? g0 : res[K + i]);
         }
         out[j] = su;
@@ -163,11 +185,11 @@ static void guess_with(const double *res, double u0, double g0, const double *W,
 /* the same at the fractions scale * c_j + offset (weights computed here: the dip and the stop,
  * whose fractions vary; the half steps' two sets are the cache's, computed once) */
 static void guess_from(const double *res, double u0, double g0, double scale, double offset,
-                       const fs_model *md, double *out)
+                       const fs_model *md, int ln_u, double *out)
 {
     double W[FS_KMAX * (FS_KMAX + 1)];
     guess_weights(scale, offset, md, W);
-    guess_with(res, u0, g0, W, md->K, out);
+    guess_with(res, u0, g0, W, md->K, ln_u, out);
 }
 
 /* the half steps' weights (fractions c_j / 2 and 1/2 + c_j / 2), once per cache: they depend
@@ -203,14 +225,14 @@ static int locate_solve(double hh, double h, const double *a, double z0, double 
     double *bm = c->bufa + (size_t)MID * M, *bs = c->bufa + (size_t)SCR * M;
     int r;
     if (!ctx->dense) {
-        guess_from(c->bufr[FULL], u0, sg, hh / h, 0.0, md, gs);
+        guess_from(c->bufr[FULL], u0, sg, hh / h, 0.0, md, 0, gs);
         r = SOLVE(hh, a, z0, u0, sg, sf, gs, bs, c->bufr[SCR]);
     } else {
-        guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.0, md, gs);
+        guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.0, md, 0, gs);
         r = SOLVE(0.5 * hh, a, z0, u0, sg, sf, gs, bm, c->bufr[MID]);
         if (r == SOLVE_OK) {
             const double *rm = c->bufr[MID];
-            guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.5 * hh / h, md, gs);
+            guess_from(c->bufr[FULL], u0, sg, 0.5 * hh / h, 0.5 * hh / h, md, 0, gs);
             r = SOLVE(0.5 * hh, bm, rm[0], rm[K], rm[2 * K], rm[4 * K], gs, bs, c->bufr[SCR]);
         }
     }
@@ -264,6 +286,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double z0 = st->z, u0 = st->u;
     ctx->h_full = 0.0;
     ctx->halved = 0;
+    ctx->ln_u_step = 0;
     dg->u = u0;
     dg->direction = d;
     double p0 = 0.0, sg = 0.0, sf = 0.0;  /* the start's p, flux g and u' */
@@ -274,6 +297,15 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     if (bail)
         return bail;
     double h = MIN_KEEP_FIRST(st->h_next, remaining);
+    double lam = takeoff_rate(md, u0, p0, sf);
+    if (u0 == 0.0 && lam > 0.0 && lam >= TAKEOFF_FLASH * md->lam[0]) {
+        /* a flash from rest: h_next may be the ns of the last flash's end */
+        double h0 = quantize(TAKEOFF_EFOLDS / lam);
+        if (h0 > st->h_next)
+            h = MIN_KEEP_FIRST(h0, remaining);
+    }
+    if (u0 == 0.0)
+        lam = 0.0;  /* ln u needs u0 > 0 */
     /* a slowing slip, whose step past the stop may fail (approach_cap) */
     int decelerating = sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK;
     if (ctx->approach && decelerating) {
@@ -291,6 +323,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double err = 0.0;
     while (trusted) {
         n += 1;
+        ctx->ln_u = lam * h >= 1.0;
         r = SOLVE(h, a, z0, u0, sg, sf, NULL, bufa[FULL], bufr[FULL]);
         if ((bail = solve_bail(r, ctx, h, gain)))
             return bail;
@@ -307,14 +340,15 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
             return FS_BAIL_CONTROL;
         }
         double hs = h;
+        int ln_u = ctx->ln_u = lam * h >= 1.0;  /* the full step and its halves alike */
         r = SOLVE(h, a, z0, u0, sg, sf, NULL, bufa[FULL], bufr[FULL]);
         if (r == SOLVE_OK) {
             hs = 0.5 * h;
-            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 0), K, gs);
+            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 0), K, ln_u, gs);
             r = SOLVE(0.5 * h, a, z0, u0, sg, sf, gs, bufa[MID], bufr[MID]);
         }
         if (r == SOLVE_OK) {
-            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 1), K, gs);
+            guess_with(bufr[FULL], u0, sg, half_weights(md, c, 1), K, ln_u, gs);
             r = SOLVE(0.5 * h, bufa[MID], bufr[MID][0], bufr[MID][K], bufr[MID][2 * K],
                       bufr[MID][4 * K], gs, bufa[HALF], bufr[HALF]);
         }
@@ -385,16 +419,19 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     ctx->h_full = h;  /* bufr[FULL]: the full solve of this length (fs_slip_at) */
     ctx->halved = sol == HALF;
     ctx->second = HALF;
+    ctx->ln_u_step = ctx->ln_u;
+    ctx->ln_u = 0;  /* the dip's and the stop's solves collocate u */
     double u1 = bufr[sol][K];
     int event = u1 < 0.0;
     double h_neg = h;
-    int kmin, kneg;
-    double vmin;
-    dense_scan(u0, bufr[FULL] + 1, md, &kmin, &vmin, &kneg);
+    int kmin = 0, kneg = -1;
+    double vmin = 0.0;
+    if (!ctx->ln_u_step)  /* u = e^w > 0 across a take-off step: no stop in it */
+        dense_scan(u0, bufr[FULL] + 1, md, &kmin, &vmin, &kneg);
     int failed = 0;
     if (!event && vmin < 0.0) {
         h_neg = h * md->samples[kmin];
-        guess_from(bufr[FULL], u0, sg, md->samples[kmin], 0.0, md, gs);
+        guess_from(bufr[FULL], u0, sg, md->samples[kmin], 0.0, md, 0, gs);
         r = SOLVE(h_neg, a, z0, u0, sg, sf, gs, bufa[SCR], bufr[SCR]);
         if ((bail = solve_bail(r, ctx, h_neg, gain)))
             return bail;
@@ -533,14 +570,15 @@ int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, doubl
         sg = rm[2 * K];
         sf = rm[4 * K];
         hp -= half;
-        guess_from(c->bufr[ctx->second], u0, sg, hp / half, 0.0, md, gs);
+        guess_from(c->bufr[ctx->second], u0, sg, hp / half, 0.0, md, ctx->ln_u_step, gs);
     } else if (ctx->halved) {
-        guess_from(c->bufr[MID], u0, sg, hp / half, 0.0, md, gs);
+        guess_from(c->bufr[MID], u0, sg, hp / half, 0.0, md, ctx->ln_u_step, gs);
     } else if (ctx->h_full > 0.0) {
-        guess_from(c->bufr[FULL], u0, sg, hp / ctx->h_full, 0.0, md, gs);
+        guess_from(c->bufr[FULL], u0, sg, hp / ctx->h_full, 0.0, md, ctx->ln_u_step, gs);
     } else {
         guess = NULL;
     }
+    ctx->ln_u = ctx->h_full > 0.0 && ctx->ln_u_step;  /* solved as the step was */
     int into = ctx->second == SCR ? HALF : SCR;  /* not the solve it starts from */
     double *ba = c->bufa + (size_t)into * M, *br = c->bufr[into];
     int r = SOLVE(hp, a, z0, u0, sg, sf, guess, ba, br);
@@ -549,6 +587,7 @@ int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, doubl
         r = SOLVE(hp, a, z0, u0, sg, sf, NULL, ba, br);
         bail = solve_bail(r, ctx, hp, gain);
     }
+    ctx->ln_u = 0;
     if (bail)
         return bail;
     if (r != SOLVE_OK) {

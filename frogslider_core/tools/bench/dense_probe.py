@@ -10,7 +10,8 @@ and speed U at the Radau nodes c_1..c_K:
   a(theta h) = exp(-lam theta h) a0 + c * sum_i W_i(theta) G_i,
   W_i(theta) = h sum_k L[i, k] k! theta^(k+1) phi_(k+1)(-lam theta h) (ExpRadau.flux_weights,
   the step's own coefficients at theta);
-- u by its collocation polynomial through (0, u0) and the nodes (numpy_stepper.guess_from);
+- u by its collocation polynomial through (0, u0) and the nodes (numpy_stepper.guess_from),
+  or e^ of ln u's in a take-off step (ln_u);
 - p, theta(1), theta(0) from (a, u) as at a step's end (the tail closure at the state).
 At theta = 1 this is the step's end state (``check_end``). Accepted steps are taken from the
 numpy reference (``baselines.numpy_stepper``, the C stepper's steps): a step-doubled step is its
@@ -36,13 +37,14 @@ from .common import SIGNALS, rel_errors
 @contextlib.contextmanager
 def _recording(steps: list):
     """While inside: every accepted slip step (not ending at a stop) of NumpyFrogSlider is
-    appended to ``steps`` as its pieces [(t_start, a0, u0, h, StepResult, direction, h_T)]."""
+    appended to ``steps`` as its pieces [(t_start, a0, u0, h, StepResult, direction, h_T,
+    ln_u)]."""
     solve, slip = ns.solve_step, ns.NumpyFrogSlider._advance_slip
     calls = []
 
-    def solve_rec(col, prob, a0, z0, u0, h, start=None, guess=None):
-        r = solve(col, prob, a0, z0, u0, h, start, guess)
-        calls.append((a0.copy(), u0, h, r, prob.direction, prob.h_T))
+    def solve_rec(col, prob, a0, z0, u0, h, start=None, guess=None, ln_u=False):
+        r = solve(col, prob, a0, z0, u0, h, start, guess, ln_u)
+        calls.append((a0.copy(), u0, h, r, prob.direction, prob.h_T, ln_u))
         return r
 
     def slip_rec(self, s, remaining, h_F, h_T, xtol, jump=False):
@@ -68,10 +70,11 @@ def _recording(steps: list):
 def dense_state(col, modes, piece, theta: float):
     """(a, u) at the fraction theta of the solved step ``piece`` (module docstring)."""
     _, a0, u0, h, r = piece[:5]
+    ln_u = piece[7]
     z, W = col.flux_weights(np.array([theta]), h)  # the step's own formula, at theta
     a = np.exp(z[0]) * a0 + modes.c * (W[0].T @ r.G)
-    u = ns.guess_from(col, r, u0, 0.0, [theta])[0]  # u's collocation polynomial
-    return a, float(u)
+    u = ns.guess_from(col, r, u0, 0.0, [theta], ln_u)[0]  # u's (or ln u's) polynomial
+    return a, float(np.exp(u) if ln_u else u)
 
 
 def outputs_at(slider, piece, theta: float) -> dict:
