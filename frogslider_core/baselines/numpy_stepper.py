@@ -5,8 +5,9 @@ It is the stepping loop that preceded the compiled one, kept as an independent r
 method (statement for statement what csrc/ does), not as a runtime path of the product:
 ``NumpyFrogSlider`` is a ``FrogSlider`` whose intervals and outputs are computed here.
 - stuck: the closed form of the modes and the break-away located on it (``_advance_stuck``);
-- slip: exponential Radau IIA collocation (``solve_step``: Newton on (u_j, g_j)) with step
-  doubling and the stop located by Newton on the step length (``_advance_slip``, ``_locate_stop``).
+- slip: exponential Radau IIA collocation (``solve_step``: Newton on (u_j, g_j), or (ln u_j, g_j)
+  in a take-off, ``takeoff_rate``) with step doubling and the stop located by Newton on the step
+  length (``_advance_slip``, ``_locate_stop``).
 """
 from __future__ import annotations
 

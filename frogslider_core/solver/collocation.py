@@ -7,6 +7,8 @@ collocation unknown: on a step it is the polynomial through its values at the K 
 mode is integrated *exactly* for that polynomial (phi-functions), and the mechanics (z, u) use the
 Radau IIA formulas on the same nodes. Newton solves for the 2K unknowns (u_j, g_j) with the exact
 Jacobian. Order 2K-1 at the step end for the smooth part (K = 4: order 7), stiffly accurate.
+A light plate's take-off step (u ~ e^(lam tau), csrc/fs_slip.c takeoff_rate) collocates w = ln u
+in place of u, on the same nodes.
 
 The stepper (csrc/fs_newton.c, fs_slip.c) takes the constants below; the numpy reference of the
 same method is ``baselines.numpy_stepper``.
