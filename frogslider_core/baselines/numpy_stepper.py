@@ -119,10 +119,10 @@ def newton_converged(worst: float, previous: float, iteration: int) -> bool:
 
 
 def newton_diverging(worst: float, previous: float, iteration: int) -> bool:
-    """After the first update, one that did not shrink while above 1e-3 (scaled): no contraction,
-    so no convergence in the iterations left (Radau5 gives up at a rate >= 0.99); csrc's
-    fs_newton_diverging."""
-    return iteration >= 1 and worst >= previous and worst > 1e-3
+    """From the third update on, one that did not shrink while above 1e-3 (scaled): a light
+    plate's step past its stop otherwise ran all its iterations. The second update may grow on
+    the way to convergence (full Newton from a far guess); csrc's fs_newton_diverging."""
+    return iteration >= 2 and worst >= previous and worst > 1e-3
 
 
 class StepResult(NamedTuple):
@@ -152,18 +152,19 @@ def approach_cap(u0: float, du0: float, v_s: float, t: float) -> float:
     return hc if hc > 1e-12 * max(1.0, t) else math.inf
 
 
-# A flash from rest (takeoff_rate >= TAKEOFF_FLASH x the slowest mode's rate: the paper's is ~3)
-# starts with a step of TAKEOFF_EFOLDS / takeoff_rate (csrc/fs_slip.c)
+# A flash from rest (takeoff_rate >= TAKEOFF_FLASH, in 1/tau: the paper's is ~5) starts with a
+# step of TAKEOFF_EFOLDS / takeoff_rate (csrc/fs_slip.c)
 TAKEOFF_EFOLDS = 4.0
 TAKEOFF_FLASH = 1e3
 
 
 def takeoff_rate(law, eps1: float, u0: float, p0: float, du0: float) -> float:
     """lam = -eps1 F'(u0) p0 of a speeding-up slip (u' = du0 > 0 at u0 >= 0), else 0
-    (csrc/fs_slip.c takeoff_rate). Where the law falls with speed (the Stribeck drop), u grows
-    like e^(lam t) until it nears v_s (lam ~ 4e7 on a light plate): u's collocation polynomial
-    follows ~1.5 e-folds of that per step at tol, while w = ln u is a straight line, so a step
-    with lam h >= 1 collocates w (``solve_step(ln_u=True)``)."""
+    (csrc/fs_slip.c takeoff_rate, whose comment has the why). Where the law falls with speed
+    (the Stribeck drop), u grows like e^(lam t) until it nears v_s (lam ~ 4e7 on a light
+    plate): u's collocation polynomial follows ~1.5 e-folds of that per step at tol, while
+    w = ln u is a straight line, so a step with lam h >= 1 and du0 <= 2 lam u0 collocates w
+    (``solve_step(ln_u=True)``). The law's error propagates, as in a solve."""
     if not (u0 >= 0.0 and du0 > 0.0):
         return 0.0
     lam = -eps1 * float(law.derivative(np.array([u0]))[0]) * p0
@@ -185,7 +186,7 @@ def guess_from(col: ExpRadau, full: StepResult, u0: float, g0: float, y,
                 if m != i:
                     w *= (yj - x[m]) / (x[i] - x[m])
             u = u0 if i == 0 else float(full.U[i - 1])
-            su += w * (math.log(u) if ln_u else u)
+            su += w * ((math.log(u) if u > 0.0 else -math.inf) if ln_u else u)
             sg += w * (g0 if i == 0 else float(full.G[i - 1]))
         out[j], out[col.K + j] = su, sg
     return out
@@ -206,15 +207,15 @@ def solve_step(col: ExpRadau, prob: SlipProblem, a0, z0: float, u0: float, h: fl
         p0 = max(0.0, P0[0])
         start = (p0, prob.Bi * prob.h_T + prob.gamma * f0 * u0 * p0,
                  prob.eps1 * (prob.drive - f0 * p0))
-    if guess is None and ln_u:
-        U = math.log(u0) + col.c * h * start[2] / u0
-        G = np.full(K, start[1])
-    elif guess is None:
-        U = u0 + col.c * h * start[2]
-        G = np.full(K, start[1])
-    else:
-        U, G = guess[:K].copy(), guess[K:].copy()
     with np.errstate(over="ignore", invalid="ignore"):  # a wild iterate is caught inside
+        if guess is None and ln_u:
+            U = math.log(u0) + col.c * h * start[2] / u0
+            G = np.full(K, start[1])
+        elif guess is None:
+            U = u0 + col.c * h * start[2]
+            G = np.full(K, start[1])
+        else:
+            U, G = guess[:K].copy(), guess[K:].copy()
         return _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u)
 
 
@@ -239,6 +240,8 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> Step
     for it in range(NEWTON_MAX_ITER):
         p, Bm = _contact(P0, co, G)
         u = np.exp(U) if ln_u else U
+        if not np.isfinite(u).all():  # e^w overflowed: the law is never asked at u = inf
+            raise CollocationFailure("Newton iterate left the domain")
         f = law.smooth(u)
         fp = law.derivative(u)
         F = eps1 * (prob.drive - f * p)
@@ -262,8 +265,9 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> Step
         if not (np.isfinite(U).all() and np.isfinite(G).all()):
             raise CollocationFailure("Newton diverged")
         scaled = np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))
-        if ln_u:  # w's update times u / (1 + u): u's update in u's own scale, as without ln_u
-            scaled[:K] = np.abs(dX[:K]) * u / (1.0 + u)
+        if ln_u:  # u's update in u's own scale, as without ln_u
+            un = np.exp(U)
+            scaled[:K] = np.abs(un - u) / (1.0 + un)
         worst = float(np.max(scaled))
         if newton_converged(worst, previous, it):
             break
@@ -391,10 +395,11 @@ class NumpyFrogSlider(FrogSlider):
         # time resolution of events: a few ulps of the clock
         xtol = 8.0 * np.finfo(float).eps * max(1.0, abs(t_end))
         steps = events = 0
-        # the last accepted slip step and its error (predictive control; csrc/fs_run.c), and
-        # whether this slip has failed a step past its stop (approach_cap)
+        # the last accepted slip step and its error (predictive control; csrc/fs_run.c),
+        # whether this slip has failed a step past its stop (approach_cap), and whether its step
+        # is being retried after a failed sub-step (no start step then: takeoff_rate)
         self._acc = (0.0, 0.0)
-        self._approach = False
+        self._approach = self._retry = False
         while s["t"] < t_end:
             remaining = t_end - s["t"]
             if remaining <= xtol:
@@ -412,7 +417,7 @@ class NumpyFrogSlider(FrogSlider):
                                                steps == 0 and s["h_T"] != h_T)
                 except (_StepCollapse, HeatBeyondResolution) as e:
                     # C resumes the interval afresh
-                    self._acc, self._approach = (0.0, 0.0), False
+                    self._acc, self._approach, self._retry = (0.0, 0.0), False, False
                     if self._refine_modes_dict(s, h_T):
                         continue  # retry this slip step with twice the modes
                     if isinstance(e, HeatBeyondResolution):
@@ -421,7 +426,7 @@ class NumpyFrogSlider(FrogSlider):
                     raise SolverError(str(e)) from None
             steps += n
             if ev or not slip:  # not in a slip, or it stopped: its memory goes (csrc/fs_run.c)
-                self._acc, self._approach = (0.0, 0.0), False
+                self._acc, self._approach, self._retry = (0.0, 0.0), False, False
             if ev:
                 events += 1
                 s["n_events"] += 1
@@ -552,13 +557,12 @@ class NumpyFrogSlider(FrogSlider):
         ltol = opts.tol * LTOL_FACTOR
         h = min(s["h_next"], remaining)
         lam = takeoff_rate(self.law, P.eps1, u0, p0, start[2])
-        if u0 == 0.0 and lam > 0.0 and lam >= TAKEOFF_FLASH * self.modes.lam[0]:
-            # a flash from rest: h_next may be the ns of the last flash's end
-            h0 = quantize_step(TAKEOFF_EFOLDS / lam)
-            if h0 > s["h_next"]:
+        if u0 == 0.0 and lam >= TAKEOFF_FLASH and not self._retry:  # a flash from rest
+            h0 = quantize_step(min(TAKEOFF_EFOLDS / lam, H_MAX))
+            if h0 > s["h_next"] and start[2] * h0 <= ltol:  # a break-away, not a reversal
                 h = min(h0, remaining)
-        if u0 == 0.0:
-            lam = 0.0  # ln u needs u0 > 0
+        if not (u0 > 0.0 and start[2] <= 2.0 * lam * u0):
+            lam = 0.0  # ln u needs u0 > 0, and u' ~ lam u
         # a slowing slip, whose step past the stop may fail: once one has, its steps are capped
         decelerating = start[2] < 0.0 and u0 > 0.0 and isinstance(self.law, Stribeck)
         if self._approach and decelerating:
@@ -648,6 +652,7 @@ class NumpyFrogSlider(FrogSlider):
                                                     xtol)
         except CollocationFailure:  # a sub-step failed: retry this step shorter (no progress yet)
             self._acc = (0.0, 0.0)
+            self._retry = True  # and not with the start step again
             s["h_next"] = 0.25 * h
             s["trusted_inputs"] = None
             if s["h_next"] < 1e-14 * max(1.0, s["t"]):

@@ -37,7 +37,7 @@ def rel_err(out, ref, start=20):
 
 def test_the_error_follows_the_tolerance(reference):
     """err <= tol at every tolerance, and proportional to it (least-squares slope >= 0.9)"""
-    tols = [1e-4, 1e-6, 1e-8, 1e-10]
+    tols = [1e-4, 1e-5, 1e-6, 1e-8, 1e-10]
     errs = [rel_err(run(t, True)[1], reference) for t in tols]
     for t, e in zip(tols, errs):
         assert e <= t, (t, e)

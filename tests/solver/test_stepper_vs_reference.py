@@ -140,13 +140,33 @@ def test_the_two_paths_take_the_take_off_in_ln_u_alike(monkeypatch):
 
 
 def test_the_newton_divergence_rule():
-    """Diverging: after the first update, one that did not shrink while above 1e-3 (scaled).
-    Not the first update (nothing to compare), not a shrinking one, not round-off stagnation."""
+    """Diverging: from the third update on, one that did not shrink while above 1e-3 (scaled).
+    Not the first two (a full Newton from a far guess may grow its second update and still
+    converge: 2.49 -> 5.09 -> 0.16 -> 4e-16 on a viscous plate at tol 1e-3), not a shrinking
+    update, not round-off stagnation."""
     from frogslider_core.baselines.numpy_stepper import newton_diverging
-    assert newton_diverging(2.0, 1.3, 1) and newton_diverging(1.0, 1.0, 5)
+    assert newton_diverging(2.0, 1.3, 2) and newton_diverging(1.0, 1.0, 5)
+    assert not newton_diverging(5.09, 2.49, 1)
     assert not newton_diverging(5.0, math.inf, 0)
     assert not newton_diverging(0.5, 1.0, 2)
-    assert not newton_diverging(1e-11, 1e-12, 2)  # round-off: the convergence test's to judge
+    assert not newton_diverging(1e-11, 1e-12, 3)  # round-off: the convergence test's to judge
+
+
+@pytest.mark.parametrize("kw, tol", [(dict(eps1=1e4, gamma=20.0, f_v=0.05), 1e-3),
+                                     (dict(eps1=1e8), 1e-3), (dict(eps1=1e10), 1e-6)])
+def test_the_divergence_rule_stops_no_solve_that_would_converge(kw, tol, monkeypatch):
+    """The numpy reference with the rule and without it: the same steps and outputs, so every
+    solve the rule ends would have failed anyway. (The rule from the second update on ended 43
+    converging solves of these plates at tol 1e-3.)"""
+    from frogslider_core.baselines import numpy_stepper as ns
+    seq = [(1.0, 1.0)] * 40
+    with_rule = ns.NumpyFrogSlider(**kw, options={"tol": tol})
+    a = loop(with_rule, seq, 0.05)
+    monkeypatch.setattr(ns, "newton_diverging", lambda worst, previous, it: False)
+    without = ns.NumpyFrogSlider(**kw, options={"tol": tol})
+    b = loop(without, seq, 0.05)
+    assert np.array_equal(a, b)
+    assert with_rule.stats()["n_steps"] == without.stats()["n_steps"]
 
 
 @settings(max_examples=25, deadline=None, derandomize=True)

@@ -26,7 +26,6 @@ def take_off(eps1=1e10, u0=1e-3):
     drive = law.scalar(0.0) * p0 + 1e-2 * lam * u0 / P.eps1
     prob = ns.SlipProblem(P.eps1, P.gamma, P.Bi, drive, 1.0, 1.0, law)
     col = ns.ExpRadau(s.modes, K=ns.K)
-    assert ns.takeoff_rate(law, P.eps1, u0, p0, P.eps1 * (prob.drive - f0 * p0)) == lam
     return col, prob, a0, u0, lam
 
 
@@ -69,17 +68,77 @@ def test_a_take_off_step_in_ln_u_against_many_steps_in_u(efolds, bound):
     assert np.max(np.abs(ln.a_end - a)) <= 1e-12 * (1.0 + np.max(np.abs(a)))
 
 
-def test_a_slip_from_rest_starts_with_a_take_off_step():
-    """A slip from rest starts with a step of TAKEOFF_EFOLDS / lam, not the last slip's h_next
-    (the ns of a flash's end): the SI default plate's flashes take fewer steps than with the
-    old start, and the paper scene (lam ~ 5: that step is longer than its 0.05 intervals) the same
-    steps as before."""
-    from frogslider_core.model.si import PlateSI
-    plate = PlateSI()
-    s = FrogSlider(plate.parameters(), options={"tol": 1e-6})
-    s.advance_batch([0.05] * 40, plate.h_F(9.31e4), plate.h_T(plate.T_ref + 5.0))
-    n_light = s.stats()["n_steps"]
-    assert n_light < 40 * 60  # (a bound on the flashes' cost, not a timing)
-    paper = FrogSlider(Parameters(eps1=800.0), options={"tol": 1e-6})
-    paper.advance_batch([0.05] * 400, 1.0, 1.0)
-    assert paper.stats()["n_steps"] == 418
+def test_a_flash_from_rest_starts_with_a_take_off_step(monkeypatch):
+    """eps1 = 1e10: a slip from rest (a break-away) starts with a step of 4 / lam on the step
+    grid, not the last flash's h_next (ns); the paper's take-off (lam ~ 5, below
+    TAKEOFF_FLASH) keeps h_next."""
+    from frogslider_core.solver.stepper import H_MAX, quantize_step
+    firsts = []  # (lam, the first solve's h) of each slip step from rest
+    rate, solve = ns.takeoff_rate, ns.solve_step
+    last = {}
+
+    def rate_rec(law, eps1, u0, p0, du0):
+        lam = rate(law, eps1, u0, p0, du0)
+        last["lam"] = lam if u0 == 0.0 else None
+        return lam
+
+    def solve_rec(col, prob, a0, z0, u0, h, *args, **kw):
+        if u0 == 0.0 and last.get("lam") is not None:
+            firsts.append((last["lam"], h))
+            last["lam"] = None
+        return solve(col, prob, a0, z0, u0, h, *args, **kw)
+
+    monkeypatch.setattr(ns, "takeoff_rate", rate_rec)
+    monkeypatch.setattr(ns, "solve_step", solve_rec)
+    light = ns.NumpyFrogSlider(Parameters(eps1=1e10), options={"tol": 1e-6})
+    light.advance_batch([0.05] * 200, 1.0, 1.0)
+    flashes = [(lam, h) for lam, h in firsts if lam >= ns.TAKEOFF_FLASH]
+    assert len(flashes) >= 5
+    assert all(h == quantize_step(min(ns.TAKEOFF_EFOLDS / lam, H_MAX)) for lam, h in flashes)
+    firsts.clear()
+    paper = ns.NumpyFrogSlider(Parameters(eps1=800.0), options={"tol": 1e-6})
+    paper.advance_batch([0.05] * 100, 1.0, 1.0)
+    assert firsts and all(0.0 < lam < ns.TAKEOFF_FLASH for lam, _ in firsts)
+    assert all(h != quantize_step(ns.TAKEOFF_EFOLDS / lam) for lam, h in firsts)
+
+
+def test_dense_output_inside_a_take_off_is_solved_as_its_step():
+    """eps1 = 1e10, from a state in a flash's take-off (u ~ 1e-4, its steps in ln u): the C
+    stepper's dense output at points 5e-9 apart against the same run cut at those points (steps
+    of 5e-9 = 0.2 e-fold: far more accurate), in the solver's norm |du| / (1 + |u|): within
+    10 tol while u < v_s. Each dense point is one solve from its step's start in ln u, as the step
+    was; one in u across the step's e-folds is off by ~1e-4 there."""
+    P = Parameters(eps1=1e10)
+    starts = []
+    slip = ns.NumpyFrogSlider._advance_slip
+
+    def rec(self, s, *args, **kw):
+        starts.append((s["t"], s["u"]))
+        return slip(self, s, *args, **kw)
+
+    probe = ns.NumpyFrogSlider(P, options={"tol": 1e-6})
+    ns.NumpyFrogSlider._advance_slip = rec
+    try:
+        for k in range(40):
+            probe.advance(0.05, 1.0, 1.0)
+            t_rest = [t for t, u in starts if u == 0.0 and t > 0.01]
+            if t_rest:
+                break
+    finally:
+        ns.NumpyFrogSlider._advance_slip = slip
+    c = FrogSlider(P, options={"tol": 1e-6})
+    c.advance_batch([0.05] * k, 1.0, 1.0)
+    c.advance_batch([t_rest[0] - 0.05 * k + 2e-7], 1.0, 1.0)  # into the take-off
+    state = c.get_state()
+    assert 1e-7 < state["u"] < 1e-1, state["u"]
+
+    def run(dense):
+        s = FrogSlider(P, options={"tol": 1e-6, "dense_output": dense})
+        s.set_state(state)
+        return s.advance_batch([5e-9] * 120, 1.0, 1.0)["zdot"]
+
+    dense, cut = run(True), run(False)
+    take_off = cut < 20.0  # below v_s: the ln u steps
+    assert take_off.sum() >= 10 and cut.max() > 20.0
+    err = np.max(np.abs(dense - cut)[take_off] / (1.0 + cut[take_off]))
+    assert err <= 1e-5, err

@@ -26,11 +26,11 @@
  * converged by then cycles or diverges (Hairer-Wanner's Radau5 stops at 7) */
 #define FS_NEWTON_MAX_ITER 10
 
-/* Newton's divergence test (numpy_stepper.newton_diverging): after the first update, one that
- * did not shrink while above 1e-3 (scaled) */
+/* Newton's divergence test (numpy_stepper.newton_diverging): from the third update on, one
+ * that did not shrink while above 1e-3 (scaled) */
 static inline int fs_newton_diverging(double worst, double previous, int it)
 {
-    return it >= 1 && worst >= previous && worst > 1e-3;
+    return it >= 2 && worst >= previous && worst > 1e-3;
 }
 
 /* solve results */
@@ -73,6 +73,9 @@ typedef struct {
      * law's e^(-u/v_s) explodes) seen in this slip: its later steps are capped short of the
      * stop (fs_slip.c approach_cap). Reset with h_acc */
     int approach;
+    /* this slip's step failed a sub-step and is retried shorter: a slip from rest does not take
+     * its start step again (fs_slip.c takeoff_rate). Reset with h_acc */
+    int retry;
     /* the last slip step, for the dense output (fs_slip_at): the length of its full solve
      * (bufr[FULL]; 0: none), and halved = 1 when it was accepted as two halves (bufa/bufr[MID]
      * the first one's end, bufr[HALF] the second) */

@@ -18,6 +18,7 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
     double p[FS_KMAX], f[FS_KMAX], fp[FS_KMAX], F[FS_KMAX];
     double Bm[FS_KMAX][FS_KMAX];
     double uv[FS_KMAX];  /* u at the nodes (e^w with ln_u) */
+    double fu[FS_KMAX];  /* f, or f / u with ln_u: the flux's coefficient in d(w')/dg */
     const double w0 = ln_u ? log(u0) : u0;
     double previous = INFINITY;
     for (int it = 0; it < max_iter; it++) {
@@ -35,11 +36,16 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                     Bm[j][i] = 0.0;
             }
             uv[j] = ln_u ? exp(U[j]) : U[j];
+            if (!(uv[j] < INFINITY))  /* e^w overflowed: the law is never asked at u = inf */
+                return 2;
             if (fs_law_eval(&md->law, uv[j], &f[j], &fp[j]))
                 return 4;
             F[j] = eps1 * (drive - f[j] * p[j]);
-            if (ln_u)
+            fu[j] = f[j];
+            if (ln_u) {
                 F[j] /= uv[j];  /* w' = u' / u */
+                fu[j] /= uv[j];
+            }
         }
         for (int j = 0; j < K; j++) {
             double s = U[j] - w0;
@@ -51,13 +57,16 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
         for (int j = 0; j < n; j++)
             if (!isfinite(R[j]))
                 return 2;
-        /* with ln_u, d(u'/u)/dw = eps1 F' p... - u'/u, d(u'/u)/dg = -eps1 f B / u, du/dw = u */
+        /* with ln_u, d(u'/u)/dw = -eps1 F' p - u'/u, d(u'/u)/dg = -eps1 f B / u, du/dw = u */
         for (int j = 0; j < K; j++) {
             for (int i = 0; i < K; i++) {
-                J[j][i] = hA[j * K + i] * (ln_u ? eps1 * fp[i] * p[i] + F[i] : eps1 * fp[i] * p[i]);
+                if (ln_u)
+                    J[j][i] = hA[j * K + i] * (eps1 * fp[i] * p[i] + F[i]);
+                else
+                    J[j][i] = hA[j * K + i] * eps1 * fp[i] * p[i];
                 double s = 0.0;
                 for (int l = 0; l < K; l++)
-                    s += hA[j * K + l] * (ln_u ? f[l] / uv[l] : f[l]) * Bm[l][i];
+                    s += hA[j * K + l] * fu[l] * Bm[l][i];
                 J[j][K + i] = eps1 * s;
                 J[K + j][i] = 0.0;
                 J[K + j][K + i] = -gamma * f[j] * uv[j] * Bm[j][i];
@@ -109,8 +118,13 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
             G[j] -= R[K + j];
             if (!(isfinite(U[j]) && isfinite(G[j])))
                 return 2;
-            /* w's update times u / (1 + u): u's update in u's own scale, as without ln_u */
-            double eu = ln_u ? fabs(R[j]) * uv[j] / (1.0 + uv[j]) : fabs(R[j]) / (1.0 + fabs(U[j]));
+            double eu;
+            if (ln_u) {  /* u's update in u's own scale, as without ln_u */
+                double un = exp(U[j]);
+                eu = fabs(un - uv[j]) / (1.0 + un);
+            } else {
+                eu = fabs(R[j]) / (1.0 + fabs(U[j]));
+            }
             double eg = fabs(R[K + j]) / (1.0 + fabs(G[j]));
             worst = MAX_KEEP_FIRST(worst, eu);
             worst = MAX_KEEP_FIRST(worst, eg);
@@ -122,9 +136,10 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
          * 1e-7 instead of 2.2e-8) */
         if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
             return 0;
-        /* diverging: the update grew and is still far above round-off. No contraction, so no
-         * convergence within the iterations left (Radau5 gives up at a rate >= 0.99); a light
-         * plate's step past its stop otherwise ran all 10 iterations */
+        /* diverging: from the third update on, one that grew while far above round-off (a
+         * light plate's step past its stop ran all 10 iterations). The second may grow on the
+         * way to convergence: full Newton from a far guess (43 such solves in the light
+         * plates at tol 1e-3) */
         if (fs_newton_diverging(worst, previous, it))
             return 1;
         previous = worst;

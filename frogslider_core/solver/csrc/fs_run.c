@@ -151,7 +151,7 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
     double T = T_first;
     int r = 0;
     ctx->h_acc = 0.0;
-    ctx->approach = 0;
+    ctx->approach = ctx->retry = 0;
     int done = 0;
     while (!done) {
         fs_state s0 = *ws;
@@ -183,7 +183,7 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
             steps += ns;
             if (phase < 2 || ev) {  /* not in a slip, or it stopped: its memory goes */
                 ctx->h_acc = 0.0;
-                ctx->approach = 0;
+                ctx->approach = ctx->retry = 0;
             }
         }
         /* the outputs this step passed */

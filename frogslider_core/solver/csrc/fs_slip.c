@@ -44,19 +44,24 @@ static double approach_cap(double u0, double sf, double v_s, double t)
  * where the friction law falls with speed (the Stribeck drop) u grows like e^(lam t) until it
  * nears v_s, at lam ~ 4e7 on a light plate. u's collocation polynomial follows ~1.5 e-folds of
  * that per step at tol; w = ln u is a straight line there, so a step over one e-fold or more
- * (lam h >= 1) collocates w instead (ctx->ln_u, fs_newton). A flash from rest starts with a
- * step of TAKEOFF_EFOLDS / lam: its u stays far below tol for those e-folds, where the last
- * slip's h_next (the ns of a flash's end) would take ~5 steps of 4x growth. Not where the
- * take-off is as slow as the heat (the paper's lam ~ 5): there a long first step's error
- * estimate is less reliable (numpy_stepper.takeoff_rate). 0 where the law fails: the solve
- * reports it. */
+ * (lam h >= 1) collocates w instead (ctx->ln_u, fs_newton), where u' ~ lam u (sf <= 2 lam u0:
+ * not where the drive's excess still dominates, as just after a reversal). A flash from rest
+ * (a break-away: sf h0 <= ltol, u' ~ 0) starts with a step h0 of TAKEOFF_EFOLDS / lam (on the
+ * step grid, at most h_max) where the last slip's h_next (the ns of a flash's end) is shorter:
+ * u stays far below tol for those e-folds, where 4x growth from h_next took ~5 steps. Only
+ * where the take-off is a flash, lam >= TAKEOFF_FLASH (1/tau: 1e3x faster than the heat
+ * diffuses across the plate; the paper's lam ~ 5): there a long first step's error estimate is
+ * less reliable (a dense run at tol 1e-5 broke err <= tol). numpy_stepper.takeoff_rate.
+ * Returns -1 where the law fails (a bail, as in a solve). */
 #define TAKEOFF_EFOLDS 4.0
-#define TAKEOFF_FLASH 1e3  /* a flash: lam >= 1e3 x the slowest mode's rate (the paper's ~3) */
+#define TAKEOFF_FLASH 1e3
 static double takeoff_rate(const fs_model *md, double u0, double p0, double sf)
 {
     double f, df;
-    if (!(u0 >= 0.0 && sf > 0.0) || fs_law_eval(&md->law, u0, &f, &df))
+    if (!(u0 >= 0.0 && sf > 0.0))
         return 0.0;
+    if (fs_law_eval(&md->law, u0, &f, &df))
+        return -1.0;
     double lam = -md->eps1 * df * p0;
     return lam > 0.0 ? lam : 0.0;
 }
@@ -286,7 +291,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     double z0 = st->z, u0 = st->u;
     ctx->h_full = 0.0;
     ctx->halved = 0;
-    ctx->ln_u_step = 0;
+    ctx->ln_u = ctx->ln_u_step = 0;
     dg->u = u0;
     dg->direction = d;
     double p0 = 0.0, sg = 0.0, sf = 0.0;  /* the start's p, flux g and u' */
@@ -298,14 +303,17 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
         return bail;
     double h = MIN_KEEP_FIRST(st->h_next, remaining);
     double lam = takeoff_rate(md, u0, p0, sf);
-    if (u0 == 0.0 && lam > 0.0 && lam >= TAKEOFF_FLASH * md->lam[0]) {
-        /* a flash from rest: h_next may be the ns of the last flash's end */
-        double h0 = quantize(TAKEOFF_EFOLDS / lam);
-        if (h0 > st->h_next)
+    if (lam < 0.0) {
+        dg->u = u0;
+        return FS_BAIL_LAW;
+    }
+    if (u0 == 0.0 && lam >= TAKEOFF_FLASH && !ctx->retry) {  /* a flash from rest */
+        double h0 = quantize(MIN_KEEP_FIRST(TAKEOFF_EFOLDS / lam, md->h_max));
+        if (h0 > st->h_next && sf * h0 <= md->ltol)
             h = MIN_KEEP_FIRST(h0, remaining);
     }
-    if (u0 == 0.0)
-        lam = 0.0;  /* ln u needs u0 > 0 */
+    if (!(u0 > 0.0 && sf <= 2.0 * lam * u0))
+        lam = 0.0;  /* ln u needs u0 > 0, and u' ~ lam u */
     /* a slowing slip, whose step past the stop may fail (approach_cap) */
     int decelerating = sf < 0.0 && u0 > 0.0 && md->law.kind == FS_LAW_STRIBECK;
     if (ctx->approach && decelerating) {
@@ -496,6 +504,7 @@ int fs_advance_slip(fs_state *st, double *a, double remaining, double h_F, doubl
     }
     if (failed) {  /* a sub-step failed: retry this step shorter (no progress yet) */
         ctx->h_acc = 0.0;
+        ctx->retry = 1;  /* and not with the start step again */
         st->h_next = 0.25 * h;
         st->trusted = 0;
         if (st->h_next < 1e-14 * MAX_KEEP_FIRST(1.0, st->t)) {
