@@ -236,10 +236,11 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> Step
     J = np.empty((2 * K, 2 * K))
     eye = col.eye
     w0 = math.log(u0) if ln_u else u0
+    ew = np.exp(U) if ln_u else None  # e^w of the current iterate, once per update
     previous = np.inf
     for it in range(NEWTON_MAX_ITER):
         p, Bm = _contact(P0, co, G)
-        u = np.exp(U) if ln_u else U
+        u = ew if ln_u else U
         if not np.isfinite(u).all():  # e^w overflowed: the law is never asked at u = inf
             raise CollocationFailure("Newton iterate left the domain")
         f = law.smooth(u)
@@ -266,8 +267,8 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> Step
             raise CollocationFailure("Newton diverged")
         scaled = np.abs(dX) / (1.0 + np.abs(np.concatenate([U, G])))
         if ln_u:  # u's update in u's own scale, as without ln_u
-            un = np.exp(U)
-            scaled[:K] = np.abs(un - u) / (1.0 + un)
+            ew = np.exp(U)
+            scaled[:K] = np.abs(ew - u) / (1.0 + ew)
         worst = float(np.max(scaled))
         if newton_converged(worst, previous, it):
             break
@@ -276,7 +277,7 @@ def _newton(col, prob, co, P0, a0, z0, u0, hA, U, G, ln_u: bool = False) -> Step
         previous = worst
     else:
         raise CollocationFailure("Newton did not converge")
-    return _finish(col, prob, co, P0, a0, z0, hA, np.exp(U) if ln_u else U, G)
+    return _finish(col, prob, co, P0, a0, z0, hA, ew if ln_u else U, G)
 
 
 def _finish(col, prob, co, P0, a0, z0, hA, U, G) -> StepResult:
@@ -395,11 +396,7 @@ class NumpyFrogSlider(FrogSlider):
         # time resolution of events: a few ulps of the clock
         xtol = 8.0 * np.finfo(float).eps * max(1.0, abs(t_end))
         steps = events = 0
-        # the last accepted slip step and its error (predictive control; csrc/fs_run.c),
-        # whether this slip has failed a step past its stop (approach_cap), and whether its step
-        # is being retried after a failed sub-step (no start step then: takeoff_rate)
-        self._acc = (0.0, 0.0)
-        self._approach = self._retry = False
+        self._forget_slip()
         while s["t"] < t_end:
             remaining = t_end - s["t"]
             if remaining <= xtol:
@@ -416,8 +413,7 @@ class NumpyFrogSlider(FrogSlider):
                     ev, n = self._advance_slip(s, remaining, h_F, h_T, xtol,
                                                steps == 0 and s["h_T"] != h_T)
                 except (_StepCollapse, HeatBeyondResolution) as e:
-                    # C resumes the interval afresh
-                    self._acc, self._approach, self._retry = (0.0, 0.0), False, False
+                    self._forget_slip()  # C resumes the interval afresh
                     if self._refine_modes_dict(s, h_T):
                         continue  # retry this slip step with twice the modes
                     if isinstance(e, HeatBeyondResolution):
@@ -425,8 +421,8 @@ class NumpyFrogSlider(FrogSlider):
                                           + f" near tau = {s['t']!r}") from None
                     raise SolverError(str(e)) from None
             steps += n
-            if ev or not slip:  # not in a slip, or it stopped: its memory goes (csrc/fs_run.c)
-                self._acc, self._approach, self._retry = (0.0, 0.0), False, False
+            if ev or not slip:  # not in a slip, or it stopped: its memory goes
+                self._forget_slip()
             if ev:
                 events += 1
                 s["n_events"] += 1
@@ -440,6 +436,14 @@ class NumpyFrogSlider(FrogSlider):
                                   f"long for one call: split it)")
         s["t"] = t_end
         s["n_steps"] += steps
+
+    def _forget_slip(self) -> None:
+        """A slip's memory (csrc/fs_run.c forget_slip): the last accepted slip step and its
+        error (predictive control), whether this slip has failed a step past its stop
+        (approach_cap), and whether its step is being retried after a failed sub-step (no start
+        step then: takeoff_rate)."""
+        self._acc = (0.0, 0.0)
+        self._approach = self._retry = False
 
     def _advance_stuck(self, s, remaining, h_F, h_T, xtol) -> bool:
         """Stuck: exact thermal evolution; returns True if the plate broke away (an event)."""

@@ -102,7 +102,7 @@ def test_a_flash_from_rest_starts_with_a_take_off_step(monkeypatch):
     assert all(h != quantize_step(ns.TAKEOFF_EFOLDS / lam) for lam, h in firsts)
 
 
-def test_dense_output_inside_a_take_off_is_solved_as_its_step():
+def test_dense_output_inside_a_take_off_is_solved_as_its_step(monkeypatch):
     """eps1 = 1e10, from a state in a flash's take-off (u ~ 1e-4, its steps in ln u): the C
     stepper's dense output at points 5e-9 apart against the same run cut at those points (steps
     of 5e-9 = 0.2 e-fold: far more accurate), in the solver's norm |du| / (1 + |u|): within
@@ -117,15 +117,12 @@ def test_dense_output_inside_a_take_off_is_solved_as_its_step():
         return slip(self, s, *args, **kw)
 
     probe = ns.NumpyFrogSlider(P, options={"tol": 1e-6})
-    ns.NumpyFrogSlider._advance_slip = rec
-    try:
-        for k in range(40):
-            probe.advance(0.05, 1.0, 1.0)
-            t_rest = [t for t, u in starts if u == 0.0 and t > 0.01]
-            if t_rest:
-                break
-    finally:
-        ns.NumpyFrogSlider._advance_slip = slip
+    monkeypatch.setattr(ns.NumpyFrogSlider, "_advance_slip", rec)
+    for k in range(40):
+        probe.advance(0.05, 1.0, 1.0)
+        t_rest = [t for t, u in starts if u == 0.0 and t > 0.01]
+        if t_rest:
+            break
     c = FrogSlider(P, options={"tol": 1e-6})
     c.advance_batch([0.05] * k, 1.0, 1.0)
     c.advance_batch([t_rest[0] - 0.05 * k + 2e-7], 1.0, 1.0)  # into the take-off

@@ -4,8 +4,8 @@
 
 /* Returns 0 converged, 1 not converged, 2 non-finite, 3 singular, 4 the law failed.
  * ln_u: the unknowns U are w_j = ln u_j (a take-off step, fs_slip.c takeoff_rate), whose
- * equation w' = u' / u collocates instead of u' (the same collocation of g); U holds w on
- * return. */
+ * equation w' = u' / u collocates instead of u' (the same collocation of g); converged, U holds
+ * u = e^w again. */
 int fs_newton(const double *P0, const double *B, const double *hA, double u0,
               const fs_model *md, double hT, double drive, double *U, double *G, int max_iter,
               int ln_u)
@@ -18,8 +18,12 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
     double p[FS_KMAX], f[FS_KMAX], fp[FS_KMAX], F[FS_KMAX];
     double Bm[FS_KMAX][FS_KMAX];
     double uv[FS_KMAX];  /* u at the nodes (e^w with ln_u) */
+    double ew[FS_KMAX];  /* with ln_u: e^w of the current iterate, once per update */
     double fu[FS_KMAX];  /* f, or f / u with ln_u: the flux's coefficient in d(w')/dg */
     const double w0 = ln_u ? log(u0) : u0;
+    if (ln_u)
+        for (int j = 0; j < K; j++)
+            ew[j] = exp(U[j]);
     double previous = INFINITY;
     for (int it = 0; it < max_iter; it++) {
         for (int j = 0; j < K; j++) {
@@ -35,7 +39,7 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                 for (int i = 0; i < K; i++)
                     Bm[j][i] = 0.0;
             }
-            uv[j] = ln_u ? exp(U[j]) : U[j];
+            uv[j] = ln_u ? ew[j] : U[j];
             if (!(uv[j] < INFINITY))  /* e^w overflowed: the law is never asked at u = inf */
                 return 2;
             if (fs_law_eval(&md->law, uv[j], &f[j], &fp[j]))
@@ -120,8 +124,8 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
                 return 2;
             double eu;
             if (ln_u) {  /* u's update in u's own scale, as without ln_u */
-                double un = exp(U[j]);
-                eu = fabs(un - uv[j]) / (1.0 + un);
+                ew[j] = exp(U[j]);
+                eu = fabs(ew[j] - uv[j]) / (1.0 + ew[j]);
             } else {
                 eu = fabs(R[j]) / (1.0 + fabs(U[j]));
             }
@@ -134,8 +138,12 @@ int fs_newton(const double *P0, const double *B, const double *hA, double u0,
          * the contraction rate (Hairer-Wanner): it saves an iteration in 3 but stops early
          * inside light plates' flashes, whose timing then drifts (eps1 = 1e11: 1.5e-4 at tol
          * 1e-7 instead of 2.2e-8) */
-        if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous))
+        if (worst <= 1e-13 || (it >= 3 && worst <= 1e-10 && worst > 0.25 * previous)) {
+            if (ln_u)
+                for (int j = 0; j < K; j++)
+                    U[j] = ew[j];
             return 0;
+        }
         /* diverging: from the third update on, one that grew while far above round-off (a
          * light plate's step past its stop ran all 10 iterations). The second may grow on the
          * way to convergence: full Newton from a far guess (43 such solves in the light
@@ -189,9 +197,6 @@ int fs_solve(double h, const double *a0, double z0, double u0, double g0, double
         goto law_failed;
     if (status != 0)
         return SOLVE_FAILED;
-    if (ln_u)
-        for (int j = 0; j < K; j++)
-            U[j] = exp(U[j]);
     int closed = 0;
     double gain = -INFINITY;
     for (int j = 0; j < K; j++) {

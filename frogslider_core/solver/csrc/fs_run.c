@@ -126,6 +126,14 @@ static int phase_at(int phase, const fs_state *s0, const double *a0, double hp, 
     return fs_slip_at(s0, a0, hp, h_F, hT, ctx, a_out, &st->z, &st->u);
 }
 
+/* a slip's memory (fs_ctx: the predictive control's last step, the approach to a stop, a
+ * retry), forgotten where a run starts and where a slip ends (numpy_stepper._forget_slip) */
+static void forget_slip(fs_ctx *ctx)
+{
+    ctx->h_acc = 0.0;
+    ctx->approach = ctx->retry = 0;
+}
+
 /* Held-input intervals i..j (dts > 0, equal inputs; j = i: one interval ending at T_first, no
  * other array read) as one run: the phases in turn (stuck, open, slip) from ws/wa until the end
  * of j, with the steps and events already counted, so the intervals' ends do not cut the steps
@@ -150,8 +158,7 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
     int64_t steps = *steps_io, events = *events_io, k = i, row = *row_io;
     double T = T_first;
     int r = 0;
-    ctx->h_acc = 0.0;
-    ctx->approach = ctx->retry = 0;
+    forget_slip(ctx);
     int done = 0;
     while (!done) {
         fs_state s0 = *ws;
@@ -181,10 +188,8 @@ static int run_group(fs_state *ws, double *wa, int64_t i, int64_t j, double T_fi
                     break;
             }
             steps += ns;
-            if (phase < 2 || ev) {  /* not in a slip, or it stopped: its memory goes */
-                ctx->h_acc = 0.0;
-                ctx->approach = ctx->retry = 0;
-            }
+            if (phase < 2 || ev)  /* not in a slip, or it stopped: its memory goes */
+                forget_slip(ctx);
         }
         /* the outputs this step passed */
         int64_t k_step = k, row_step = row;

@@ -587,7 +587,7 @@ int fs_slip_at(const fs_state *st, const double *a, double hp, double h_F, doubl
     } else {
         guess = NULL;
     }
-    ctx->ln_u = ctx->h_full > 0.0 && ctx->ln_u_step;  /* solved as the step was */
+    ctx->ln_u = ctx->ln_u_step;  /* solved as the step was */
     int into = ctx->second == SCR ? HALF : SCR;  /* not the solve it starts from */
     double *ba = c->bufa + (size_t)into * M, *br = c->bufr[into];
     int r = SOLVE(hp, a, z0, u0, sg, sf, guess, ba, br);
